@@ -1,0 +1,49 @@
+"""astsmc-gym: the 3-DOF arm of Tran et al. (2020) as a Gymnasium benchmark.
+
+Importing the package registers ``ThreeDofArm-v0`` (also reachable without an import as
+``gymnasium.make("astsmc_gym:ThreeDofArm-v0")``).
+"""
+
+from __future__ import annotations
+
+import os
+
+# numba must not swap libm's sin for SVML's vector version in loops: an episode's bits would
+# then depend on where it sits in a batch. Set before numba is first imported.
+os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
+
+from gymnasium.envs.registration import register, registry
+
+from astsmc_gym.params import B_NOMINAL, B_PERTURBED, DT, U_MAX, A, C
+from astsmc_gym.params_dist import Param
+from astsmc_gym.references import ReferenceSpec
+from astsmc_gym.scenarios import PRESETS, Scenario, get_scenario, load_scenario
+
+__all__ = [
+    "B_NOMINAL",
+    "B_PERTURBED",
+    "DT",
+    "ENV_ID",
+    "PRESETS",
+    "U_MAX",
+    "A",
+    "C",
+    "Param",
+    "ReferenceSpec",
+    "Scenario",
+    "get_scenario",
+    "load_scenario",
+]
+
+__version__ = "0.1.0"
+
+ENV_ID = "ThreeDofArm-v0"
+MAX_EPISODE_STEPS = 10_000  #: 10 s at the default 1 kHz
+
+if ENV_ID not in registry:
+    register(
+        id=ENV_ID,
+        entry_point="astsmc_gym.env:ThreeDofArmEnv",
+        vector_entry_point="astsmc_gym.vector_env:ThreeDofArmVectorEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+    )

@@ -1,0 +1,231 @@
+"""The batch of episodes that both the scalar and the vector env drive.
+
+:class:`ArmBatch` holds ``n`` episodes in lockstep: their plants (drawn from a
+:class:`~astsmc_gym.scenarios.Scenario`), states, references, and the observation buffer. The
+physics is :func:`astsmc_gym.plant.step`; this module only does the bookkeeping around it
+(saturation, references, reward, failure). The scalar env is an ``ArmBatch`` of one, so the
+two envs cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from astsmc_gym import plant
+from astsmc_gym.params import ENVELOPE_DEG, N_JOINTS
+from astsmc_gym.plant import Discretization, PlantParams
+from astsmc_gym.references import ReferenceBatch
+from astsmc_gym.scenarios import Episode
+
+__all__ = ["OBS_BOUND", "OBS_LABELS", "OBS_SIZE", "REWARD_SCALE_DEG", "ArmBatch", "StepResult", "check_action"]
+
+OBS_SIZE = 15
+#: declared bound of every observation entry: float32's largest finite value (the angles are
+#: not bounded by the space; the 720 deg envelope ends the episode, and a failed state is
+#: clamped to half this bound so that the observation stays finite and inside the space)
+OBS_BOUND = float(np.finfo(np.float32).max)
+#: observation layout: name and unit of each entry
+OBS_LABELS = tuple(
+    f"{name}_{j + 1} [{unit}]"
+    for name, unit in (
+        ("theta_ref", "deg"),
+        ("theta_ref_d", "deg/s"),
+        ("theta_ref_dd", "deg/s^2"),
+        ("theta", "deg"),
+        ("theta_d", "deg/s"),
+    )
+    for j in range(N_JOINTS)
+)
+REWARD_SCALE_DEG = 10.0  #: reward = -mean_i (e_i / 10 deg)^2
+
+
+def check_action(action: object, shape: tuple[int, ...]) -> np.ndarray:
+    """Validate an action [V]: a finite array of ``shape``. Returns it as float64.
+
+    Raises:
+        ValueError: naming the bad value when the shape is wrong or an entry is NaN or infinite.
+
+    """
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be an array of volts of shape {shape}, got {action!r}") from None
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape} (volts per joint), got shape {a.shape}: {action!r}")
+    flat = a.ravel()
+    # one dot product is NaN/inf iff an entry is (or the squares overflow: then look closer)
+    if not flat.dot(flat) < math.inf and not np.isfinite(flat).all():
+        raise ValueError(f"action must be finite (volts per joint), got {action!r}")
+    return a
+
+
+class StepResult(NamedTuple):
+    """What one period returns, arrays over the batch.
+
+    Attributes:
+        obs: observations, ``(n, 15)`` float32 (layout :data:`OBS_LABELS`).
+        reward: ``-mean_i (e_i / 10 deg)^2``, ``(n,)``.
+        failed: state left the envelope (|theta| > 720 deg or non-finite), ``(n,)``.
+        error: tracking error theta_ref - theta from the true state [deg], ``(n, 3)``.
+        u: applied (saturated) voltage over the period [V], ``(n, 3)``.
+        f: perturbation f_i at the period's start [deg/s^2], ``(n, 3)``.
+
+    """
+
+    obs: np.ndarray
+    reward: np.ndarray
+    failed: np.ndarray
+    error: np.ndarray
+    u: np.ndarray
+    f: np.ndarray
+
+
+class ArmBatch:
+    """``n`` episodes of the 3-DOF arm, advanced one control period at a time.
+
+    Args:
+        n: number of episodes.
+        dt: control period [s].
+        u_max: actuator saturation [V].
+        obs_noise: standard deviations of the measurement noise added to the observed angle
+            [deg] and rate [deg/s]; ``(0, 0)`` is noise-free.
+
+    """
+
+    def __init__(self, n: int, dt: float, u_max: float, obs_noise: tuple[float, float] = (0.0, 0.0)) -> None:
+        self.n, self.dt, self.u_max = n, float(dt), float(u_max)
+        self.noise = np.repeat(np.asarray(obs_noise, dtype=float), N_JOINTS)  # (6,)
+        self._noisy = bool(self.noise.any())
+        #: theta [deg], theta_d [deg/s], sin and cos of the vibration's phase; (4, n, 3)
+        self.state = np.zeros((4, n, N_JOINTS))
+        self.state[3] = 1.0
+        self.ref_buf = np.zeros((n, 9))  # theta_ref [deg], theta_ref_d [deg/s], theta_ref_dd [deg/s^2]
+        self.now = 0  # global period counter
+        self.origin = np.zeros(n, dtype=np.int64)  # global period of each episode's t = 0
+        self.ref = ReferenceBatch(n, self.dt)
+        ones = np.ones((n, N_JOINTS))
+        self.disc = Discretization.from_params(
+            PlantParams(
+                a=ones,
+                b=-ones,
+                c=0 * ones,
+                rho=0 * ones,
+                vibration_amp=0 * ones,
+                vibration_freq=0 * ones,
+                vibration_phase=0 * ones,
+                friction=0 * ones,
+                friction_width=ones,
+            ),
+            self.dt,
+        )
+        self._noise_rngs: list[np.random.Generator | None] = [None] * n
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Joint angles [deg], ``(n, 3)`` (a view)."""
+        return self.state[0]
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Joint rates [deg/s], ``(n, 3)`` (a view)."""
+        return self.state[1]
+
+    # ------------------------------------------------------------------ episodes
+    def load(self, rows: np.ndarray, episodes: list[Episode], noise_seeds: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Start ``episodes`` in ``rows`` at the current period. Returns (obs, f) of those rows."""
+        rows = np.asarray(rows, dtype=np.intp)
+        new = PlantParams.stack([e.plant for e in episodes])
+        self.disc.assign(rows, Discretization.from_params(new, self.dt))
+        theta0 = np.stack([e.theta0 for e in episodes])
+        self.state[0, rows] = theta0
+        self.state[1, rows] = 0.0
+        self.state[2, rows] = np.sin(new.vibration_phase)
+        self.state[3, rows] = np.cos(new.vibration_phase)
+        self.origin[rows] = self.now
+        self.ref.load(rows, [e.reference for e in episodes], theta0, self.now)
+        self.ref.update(self.now, self.ref_buf)
+        for r, s in zip(rows, noise_seeds, strict=True):
+            self._noise_rngs[r] = np.random.default_rng(s) if self._noisy else None
+        f = plant.perturbation(new, 0.0, self.state[1, rows])
+        obs = _assemble(self.ref_buf[rows], self.state[0, rows], self.state[1, rows])
+        return self._add_noise(obs, rows), f
+
+    def error(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """Tracking error theta_ref - theta from the true state [deg], ``(len(rows), 3)``."""
+        return self.ref_buf[rows, 0:3] - self.state[0, rows]
+
+    def true_state(self) -> np.ndarray:
+        """(theta [deg], theta_d [deg/s]) of every episode as a copy, ``(n, 2, 3)``."""
+        return self.state[0:2].transpose(1, 0, 2).copy()
+
+    def steps_done(self) -> np.ndarray:
+        """Periods elapsed in each episode, ``(n,)``."""
+        return self.now - self.origin
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, action: np.ndarray) -> StepResult:
+        """Advance every episode by one period under ``action`` [V], shape ``(n, 3)``, already
+        validated by :func:`check_action`; values beyond +-u_max are saturated.
+        """
+        u, f = plant.step(self.state, action, self.u_max, self.disc)
+        self.now += 1
+        self.ref.update(self.now, self.ref_buf)
+        obs, reward, failed, error = _observe_kernel(self.state, self.ref_buf, _REWARD_FACTOR, ENVELOPE_DEG)
+        if self._noisy:
+            obs = self._add_noise(obs, np.arange(self.n))
+        return StepResult(obs, reward, failed, error, u, f)
+
+    def _add_noise(self, obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        if self._noisy:
+            for i, r in enumerate(rows):
+                rng = self._noise_rngs[r]
+                if rng is not None:
+                    obs[i, 9:15] += (rng.standard_normal(6) * self.noise).astype(np.float32)
+        return obs
+
+
+_REWARD_FACTOR = -1.0 / (N_JOINTS * REWARD_SCALE_DEG**2)
+_BIG = OBS_BOUND / 2
+
+
+def _assemble(ref: np.ndarray, theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Observation rows from their parts (float32, layout :data:`OBS_LABELS`)."""
+    return np.concatenate((ref, theta, omega), axis=1, dtype=np.float32)
+
+
+@numba.njit(cache=True, nogil=True)
+def _observe_kernel(
+    state: np.ndarray, ref: np.ndarray, reward_factor: float, envelope: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Error, reward, failure and float32 observation from the true state; failed rows are
+    clamped to finite values so that no NaN or inf reaches an observation.
+    """
+    n = ref.shape[0]
+    obs = np.empty((n, 15), dtype=np.float32)
+    reward = np.empty(n)
+    failed = np.zeros(n, dtype=np.bool_)
+    error = np.empty((n, 3))
+    for i in range(n):
+        sq = 0.0
+        for j in range(3):
+            e = ref[i, j] - state[0, i, j]
+            error[i, j] = e
+            sq += e * e
+            if not abs(state[0, i, j]) <= envelope or not abs(state[1, i, j]) < np.inf:
+                failed[i] = True
+        reward[i] = sq * reward_factor
+        if failed[i]:
+            for r in range(2):
+                for j in range(3):
+                    v = state[r, i, j]
+                    state[r, i, j] = 0.0 if v != v else min(max(v, -_BIG), _BIG)
+        for c in range(9):
+            obs[i, c] = ref[i, c]
+        for j in range(3):
+            obs[i, 9 + j] = state[0, i, j]
+            obs[i, 12 + j] = state[1, i, j]
+    return obs, reward, failed, error

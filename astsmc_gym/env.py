@@ -1,0 +1,208 @@
+"""``ThreeDofArm-v0``: the perturbed 3-DOF arm of Tran et al. (2020) as a Gymnasium env."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from astsmc_gym.core import OBS_BOUND, OBS_SIZE, ArmBatch, check_action
+from astsmc_gym.params import DT, N_JOINTS, U_MAX
+from astsmc_gym.scenarios import Scenario, resolve_scenario
+
+__all__ = ["ThreeDofArmEnv", "episode_scenario", "parse_noise"]
+
+_ROW0 = np.zeros(1, dtype=np.intp)
+
+
+def parse_noise(obs_noise: float | tuple[float, float]) -> tuple[float, float]:
+    """``obs_noise`` as (angle std [deg], rate std [deg/s]); a number applies to both."""
+    arr = np.asarray(obs_noise, dtype=float).ravel()
+    if arr.size == 1:
+        arr = np.repeat(arr, 2)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(
+            f"obs_noise: expected a non-negative std or (angle std [deg], rate std [deg/s]), got {obs_noise!r}"
+        )
+    return float(arr[0]), float(arr[1])
+
+
+def check_settings(dt: float, u_max: float) -> tuple[float, float]:
+    """Validate the control period [s] and the saturation [V]."""
+    for name, v in (("dt", dt), ("u_max", u_max)):
+        if not (isinstance(v, int | float | np.floating) and np.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: expected a positive number, got {v!r}")
+    return float(dt), float(u_max)
+
+
+def episode_scenario(base: Scenario, options: Mapping[str, Any] | None) -> Scenario:
+    """The scenario for one episode: ``base`` with ``reset(options=...)`` applied.
+
+    ``options`` may hold ``"scenario"`` (a preset name, a file path, a mapping or a
+    :class:`Scenario`) to replace the base, and any scenario field to override it.
+    Gymnasium's own ``"reset_mask"`` (vector envs) is ignored here.
+    """
+    if not options:
+        return base
+    if not isinstance(options, Mapping):
+        raise ValueError(f"options: expected a mapping, got {options!r}")
+    changes = {k: v for k, v in options.items() if k not in ("scenario", "reset_mask")}
+    if "scenario" in options:
+        base = resolve_scenario(options["scenario"])
+    unknown = sorted(set(map(str, changes)) - set(Scenario.field_names()))
+    if unknown:
+        raise ValueError(
+            f"reset options: unknown key(s) {unknown}; valid keys are {['scenario', *Scenario.field_names()]}"
+        )
+    return base.override(**changes) if changes else base
+
+
+class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Three decoupled joints driven in volts, tracking a reference, with a perturbed plant.
+
+    ## Description
+    Eq. (1) of Tran et al. (2020), per joint i, in degrees, seconds and volts:
+    ``theta_dd_i = a_i u_i + b_i theta_d_i + c_i theta_i + f_i(t)``. Each episode draws b_i,
+    the perturbation f_i and the reference from the scenario (see
+    :mod:`astsmc_gym.scenarios`), from the env's ``np_random``. The voltage is held over each
+    control period ``dt`` and the plant is integrated exactly in its linear part
+    (:mod:`astsmc_gym.plant`).
+
+    ## Action Space
+    ``Box(-u_max, u_max, (3,), float32)``: the voltage per joint [V]. Values beyond the limits
+    are saturated (the actuator's limit, not an error); the applied voltage is
+    ``info["u"]``. A NaN or infinite action, or one of another shape, raises ``ValueError``.
+
+    ## Observation Space
+    ``Box(-3.4e38, 3.4e38, (15,), float32)`` (float32's finite range: the angles are not
+    bounded by the space, the 720 deg envelope ends the episode):
+
+    | Num   | Observation                         | Unit     |
+    |-------|-------------------------------------|----------|
+    | 0-2   | reference angle theta_ref_i         | deg      |
+    | 3-5   | reference rate theta_ref_d_i        | deg/s    |
+    | 6-8   | reference acceleration theta_ref_dd_i | deg/s^2 |
+    | 9-11  | joint angle theta_i                 | deg      |
+    | 12-14 | joint rate theta_d_i                | deg/s    |
+
+    With ``obs_noise`` the angle and rate entries carry Gaussian measurement noise; the
+    reference entries are exact.
+
+    ## Rewards
+    ``r = -mean_i (e_i / 10 deg)^2`` with ``e = theta_ref - theta`` from the true state after the
+    step: 0 is perfect tracking, and a lower RMS error means a higher return. Scoring does not
+    use the reward: it uses the shared RMS metric on the true state.
+
+    ## Starting State
+    At rest (theta_d = 0) at theta_0 drawn by the scenario; the reference at t = 0.
+
+    ## Episode End
+    * Termination, with ``info["failure"] = True``, when |theta_i| > 720 deg or the state is not
+      finite (no NaN ever reaches an observation).
+    * Truncation by the time limit: 10 000 periods (10 s at 1 kHz) as registered.
+
+    ## Info
+    ``time`` [s] of the observation; ``error`` theta_ref - theta [deg] (true state); ``u`` the
+    applied voltage over the period just simulated [V]; ``f`` the perturbation f_i at that
+    period's start [deg/s^2]; ``b`` the episode's true b_i [1/s]; ``failure``.
+
+    ## Arguments
+    * ``scenario``: preset name (``"randomized"`` default, ``"paper-nominal"``,
+      ``"paper-perturbed"``, ``"ood"``), a YAML/JSON path, a mapping or a ``Scenario``.
+    * ``dt``: control period [s], default 1e-3.
+    * ``u_max``: actuator saturation [V], default 10.
+    * ``obs_noise``: measurement noise std, a number or (angle [deg], rate [deg/s]); default 0.
+    * ``render_mode``: ``"rgb_array"`` or ``"human"``.
+
+    ``reset(options=...)`` accepts ``"scenario"`` and any scenario field, for that episode.
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # noqa: RUF012
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario | Mapping[str, Any] = "randomized",
+        dt: float = DT,
+        u_max: float = U_MAX,
+        obs_noise: float | tuple[float, float] = 0.0,
+        render_mode: str | None = None,
+    ) -> None:
+        self.scenario = resolve_scenario(scenario)
+        self.dt, self.u_max = check_settings(dt, u_max)
+        self.obs_noise = parse_noise(obs_noise)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self.action_space = spaces.Box(-self.u_max, self.u_max, (N_JOINTS,), np.float32)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32)
+        self._batch = ArmBatch(1, self.dt, self.u_max, self.obs_noise)
+        self._b = np.zeros(N_JOINTS)
+        self._renderer: Any = None
+        self._episode_scenario = self.scenario
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode; ``options`` may override the scenario for this episode."""
+        super().reset(seed=seed)
+        scenario = episode_scenario(self.scenario, options)
+        episode = scenario.sample(self.np_random, self.dt)
+        noise_seed = int(self.np_random.integers(2**63))
+        obs, f = self._batch.load(_ROW0, [episode], [noise_seed])
+        self._episode_scenario = scenario
+        self._b = episode.plant.b[0].copy()
+        self._b.setflags(write=False)
+        err = self._batch.error(_ROW0)[0]
+        info = {"time": 0.0, "error": err, "u": np.zeros(N_JOINTS), "f": f[0], "b": self._b.copy(), "failure": False}
+        if self.render_mode == "human":
+            self.render()
+        return obs[0], info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Apply ``action`` [V] for one control period."""
+        a = check_action(action, (N_JOINTS,))
+        res = self._batch.step(a[None, :])
+        failed = bool(res.failed[0])
+        info = {
+            "time": (self._batch.now - int(self._batch.origin[0])) * self.dt,
+            "error": res.error[0],
+            "u": res.u[0],
+            "f": res.f[0],
+            "b": self._b.copy(),
+            "failure": failed,
+        }
+        if self.render_mode == "human":
+            self.render()
+        return res.obs[0], float(res.reward[0]), failed, False, info
+
+    @property
+    def state(self) -> np.ndarray:
+        """True state (theta [deg], theta_d [deg/s]) as a copy, shape ``(2, 3)``."""
+        return self._batch.true_state()[0]
+
+    def render(self) -> np.ndarray | None:
+        """Draw the arm (and the reference as a ghost); see :mod:`astsmc_gym.rendering`."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from astsmc_gym.rendering import ArmRenderer
+
+        if self._renderer is None:
+            self._renderer = ArmRenderer(self.render_mode, fps=self.metadata["render_fps"])
+        b = self._batch
+        t = (b.now - int(b.origin[0])) * self.dt
+        return self._renderer.render(theta=b.theta[0], theta_ref=b.ref_buf[0, 0:3], time=t)
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

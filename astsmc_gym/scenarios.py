@@ -1,0 +1,267 @@
+"""Scenarios: how each episode's plant, perturbation, start and reference are drawn.
+
+A :class:`Scenario` is plain data. Build one in code, load one from YAML/JSON with
+:func:`load_scenario`, take a preset by name from :data:`PRESETS`, and override any field
+per episode with ``env.reset(options={...})``. Every per-joint field is a
+:class:`~astsmc_gym.params_dist.Param` (a fixed value, a uniform range or a mixture of ranges).
+
+Presets (units: b [1/s], A and F [deg/s^2], nu [Hz], angles [deg], times [s]):
+
+============== ===================================================================================
+name           what is drawn per episode
+============== ===================================================================================
+paper-nominal  b = nominal (-16, -140, -143), f = 0; a 10 deg step on all joints at t = 0 from rest
+paper-perturbed b = perturbed (-50, -200, -253), f = 0.15 b theta_d; the same step
+randomized     b ~ U[1.2 b_pert, 0.8 b_nom]; rho ~ U[-0.15, 0.15]; A ~ U[0, 0.1 a];
+               nu ~ U[0.5, 5]; phi ~ U[0, 2 pi); F ~ U[0, 0.05 a]; theta_0 ~ U[-5, 5];
+               steps to targets ~ U[-30, 30], each held ~ U[1, 3]
+ood            |b| ~ U[1.2, 1.6] |b_pert| or U[0.5, 0.8] |b_nom| (equal odds, per joint);
+               nu ~ U[5, 15]; A ~ U[0, 0.2 a]; targets ~ U[-45, 45]; the rest as randomized
+============== ===================================================================================
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from astsmc_gym.params import B_NOMINAL, B_PERTURBED, ENVELOPE_DEG, A, C
+from astsmc_gym.params_dist import Param
+from astsmc_gym.plant import PlantParams
+from astsmc_gym.references import ReferenceRow, ReferenceSpec
+
+__all__ = [
+    "PRESETS",
+    "Episode",
+    "Scenario",
+    "get_scenario",
+    "load_scenario",
+    "resolve_scenario",
+]
+
+_PARAM_FIELDS = (
+    "a",
+    "b",
+    "c",
+    "rho",
+    "vibration_amp",
+    "vibration_freq",
+    "vibration_phase",
+    "friction",
+    "theta0",
+)
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode's draw.
+
+    Attributes:
+        plant: the plant and perturbation, arrays of shape ``(1, 3)``.
+        theta0: initial angles [deg], shape ``(3,)``; the arm starts at rest.
+        reference: the reference trajectory.
+
+    """
+
+    plant: PlantParams
+    theta0: np.ndarray
+    reference: ReferenceRow
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A distribution over episodes. Per-joint fields accept anything :meth:`Param.parse` does.
+
+    Attributes:
+        name: label used in logs and tables.
+        a: input gain a_i [deg/s^2/V] (> 0).
+        b: true velocity coefficient b_i [1/s] (< 0).
+        c: position coefficient c_i [1/s^2].
+        rho: viscous mismatch, f gets rho_i b_i theta_d_i [-] (> -1).
+        vibration_amp: A_i of the vibration A_i sin(2 pi nu_i t + phi_i) [deg/s^2] (>= 0).
+        vibration_freq: nu_i [Hz] (>= 0).
+        vibration_phase: phi_i [rad].
+        friction: F_i of the smoothed Coulomb friction -F_i tanh(theta_d / v_F) [deg/s^2] (>= 0).
+        friction_width: v_F [deg/s] (> 0).
+        theta0: initial angle [deg]; the arm starts at rest.
+        reference: how the reference is drawn (:class:`ReferenceSpec` or a mapping).
+        duration: episode length the reference is drawn for [s] (the time limit itself is
+            the env's ``max_episode_steps``).
+
+    """
+
+    name: str = "custom"
+    a: Param = field(default_factory=lambda: Param.fixed(A))
+    b: Param = field(default_factory=lambda: Param.fixed(B_NOMINAL))
+    c: Param = field(default_factory=lambda: Param.fixed(C))
+    rho: Param = field(default_factory=lambda: Param.fixed(0.0))
+    vibration_amp: Param = field(default_factory=lambda: Param.fixed(0.0))
+    vibration_freq: Param = field(default_factory=lambda: Param.fixed(0.0))
+    vibration_phase: Param = field(default_factory=lambda: Param.fixed(0.0))
+    friction: Param = field(default_factory=lambda: Param.fixed(0.0))
+    friction_width: float = 1.0
+    theta0: Param = field(default_factory=lambda: Param.fixed(0.0))
+    reference: ReferenceSpec = field(default_factory=ReferenceSpec)
+    duration: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str):
+            raise ValueError(f"name: expected a string, got {self.name!r}")
+        for name in _PARAM_FIELDS:
+            object.__setattr__(self, name, Param.parse(getattr(self, name), name))
+        object.__setattr__(self, "reference", ReferenceSpec.from_data(self.reference))
+        for name in ("friction_width", "duration"):
+            v = getattr(self, name)
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name}: expected a positive number, got {v!r}") from None
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: expected a positive number, got {v!r}")
+            object.__setattr__(self, name, v)
+        self.a.check("a [deg/s^2/V]", min_value=0.0, strict=True)
+        self.b.check("b [1/s]", max_value=0.0, strict=True)
+        self.rho.check("rho", min_value=-1.0, strict=True)
+        self.vibration_amp.check("vibration_amp [deg/s^2]", min_value=0.0)
+        self.vibration_freq.check("vibration_freq [Hz]", min_value=0.0)
+        self.friction.check("friction [deg/s^2]", min_value=0.0)
+        self.theta0.check("theta0 [deg]", min_value=-ENVELOPE_DEG, max_value=ENVELOPE_DEG)
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        """Every field a file or ``reset(options=...)`` may set."""
+        return [f.name for f in fields(cls)]
+
+    @classmethod
+    def from_data(cls, data: Mapping[str, Any], base: Scenario | None = None) -> Scenario:
+        """Build from a mapping of fields, starting from ``base`` (default: the defaults).
+
+        ``base`` may also be named in the mapping as ``{"base": "randomized", ...}``.
+        """
+        if not isinstance(data, Mapping):
+            raise ValueError(f"scenario: expected a mapping of fields, got {type(data).__name__}")
+        data = dict(data)
+        if "base" in data:
+            base = get_scenario(data.pop("base"))
+        valid = cls.field_names()
+        unknown = sorted(set(map(str, data)) - set(valid))
+        if unknown:
+            raise ValueError(f"scenario: unknown key(s) {unknown}; valid keys are {[*valid, 'base']}")
+        base = base or cls()
+        if "reference" in data:
+            data["reference"] = ReferenceSpec.from_data(data["reference"], base.reference)
+        return replace(base, **data)
+
+    def override(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed (validated like :meth:`from_data`)."""
+        return Scenario.from_data(changes, base=self)
+
+    def to_data(self) -> dict[str, Any]:
+        """JSON/YAML-serialisable form; ``Scenario.from_data(s.to_data()) == s``."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.to_data() if isinstance(v, Param | ReferenceSpec) else v
+        return out
+
+    def sample(self, rng: np.random.Generator, dt: float) -> Episode:
+        """Draw one episode.
+
+        Draw order (fixed, part of the benchmark's definition): a, b, c, rho, vibration_amp,
+        vibration_freq, vibration_phase, friction, theta0, then the reference.
+        """
+        v = {name: getattr(self, name).sample(rng)[None, :] for name in _PARAM_FIELDS}
+        theta0 = v.pop("theta0")[0]
+        plant = PlantParams(**v, friction_width=np.full((1, 3), self.friction_width))
+        return Episode(plant=plant, theta0=theta0, reference=self.reference.sample(rng, self.duration, dt))
+
+
+def _randomized() -> Scenario:
+    return Scenario(
+        name="randomized",
+        b={"low": 1.2 * B_PERTURBED, "high": 0.8 * B_NOMINAL},
+        rho={"low": -0.15, "high": 0.15},
+        vibration_amp={"low": 0.0, "high": 0.1 * A},
+        vibration_freq={"low": 0.5, "high": 5.0},
+        vibration_phase={"low": 0.0, "high": 2.0 * np.pi},
+        friction={"low": 0.0, "high": 0.05 * A},
+        theta0={"low": -5.0, "high": 5.0},
+        reference=ReferenceSpec(kind="steps", target={"low": -30.0, "high": 30.0}, hold={"low": 1.0, "high": 3.0}),
+    )
+
+
+def _paper(name: str, b: np.ndarray, rho: float) -> Scenario:
+    return Scenario(
+        name=name,
+        b=b,
+        rho=rho,
+        reference=ReferenceSpec(kind="steps", target=10.0, hold=10.0),
+    )
+
+
+PRESETS: dict[str, Scenario] = {
+    "paper-nominal": _paper("paper-nominal", B_NOMINAL, 0.0),
+    "paper-perturbed": _paper("paper-perturbed", B_PERTURBED, 0.15),
+    "randomized": _randomized(),
+    "ood": _randomized().override(
+        name="ood",
+        b={
+            "any_of": [
+                {"low": 1.6 * B_PERTURBED, "high": 1.2 * B_PERTURBED},
+                {"low": 0.8 * B_NOMINAL, "high": 0.5 * B_NOMINAL},
+            ]
+        },
+        vibration_freq={"low": 5.0, "high": 15.0},
+        vibration_amp={"low": 0.0, "high": 0.2 * A},
+        reference={"target": {"low": -45.0, "high": 45.0}},
+    ),
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """A preset by name; an unknown name raises ``ValueError`` listing the presets."""
+    if isinstance(name, str) and name in PRESETS:
+        return PRESETS[name]
+    raise ValueError(f"unknown scenario {name!r}; valid scenarios are {sorted(PRESETS)} (or a YAML/JSON path)")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario from a ``.yaml``/``.yml``/``.json`` file (fields as keys, optional ``base``)."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ValueError(f"cannot read scenario file {str(p)!r}: {e.strerror}") from None
+    try:
+        if p.suffix.lower() == ".json":
+            data = json.loads(text)
+        else:
+            import yaml
+
+            data = yaml.safe_load(text)
+    except Exception as e:  # yaml.YAMLError / json.JSONDecodeError
+        raise ValueError(
+            f"scenario file {str(p)!r} is not valid {p.suffix.lstrip('.').upper() or 'YAML'}: {e}"
+        ) from None
+    if "name" not in (data or {}) and isinstance(data, Mapping):
+        data = {**data, "name": p.stem}
+    return Scenario.from_data(data)
+
+
+def resolve_scenario(spec: str | Path | Scenario | Mapping[str, Any]) -> Scenario:
+    """A scenario from a preset name, a file path, a mapping of fields or a :class:`Scenario`."""
+    if isinstance(spec, Scenario):
+        return spec
+    if isinstance(spec, Mapping):
+        return Scenario.from_data(spec)
+    if isinstance(spec, str) and spec in PRESETS:
+        return PRESETS[spec]
+    if isinstance(spec, str | Path) and Path(spec).suffix.lower() in (".yaml", ".yml", ".json"):
+        return load_scenario(spec)
+    return get_scenario(spec)  # raises with the list of valid names

@@ -1,0 +1,204 @@
+"""A native numpy vector env of ``ThreeDofArm-v0`` (what ``gymnasium.make_vec`` returns)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from astsmc_gym.core import OBS_BOUND, OBS_SIZE, ArmBatch, check_action
+from astsmc_gym.env import check_settings, episode_scenario, parse_noise
+from astsmc_gym.params import DT, N_JOINTS, U_MAX
+from astsmc_gym.scenarios import Scenario, resolve_scenario
+
+__all__ = ["ThreeDofArmVectorEnv"]
+
+
+class ThreeDofArmVectorEnv(VectorEnv):
+    """``num_envs`` episodes of ``ThreeDofArm-v0`` stepped together in numpy.
+
+    Sub-env ``i`` reseeded with seed ``s`` follows exactly the trajectory of a scalar
+    ``ThreeDofArm-v0`` reset with seed ``s`` under the same actions (one batched dynamics
+    function serves both). ``reset(seed=s)`` seeds sub-env ``i`` with ``s + i`` (as
+    gymnasium's ``SyncVectorEnv`` does); a list gives one seed per sub-env.
+
+    Autoreset follows gymnasium 1.x's ``NEXT_STEP`` mode: the step after a sub-env ends
+    returns its first observation of the new episode, with reward 0 and both flags False.
+    Episodes are truncated after ``max_episode_steps`` periods.
+
+    ``info`` holds arrays over the sub-envs (each with gymnasium's ``_key`` mask): ``time`` [s],
+    ``error`` [deg], ``u`` [V], ``f`` [deg/s^2], ``b`` [1/s], ``failure``. Arguments are those of
+    :class:`~astsmc_gym.env.ThreeDofArmEnv` plus ``num_envs`` and ``max_episode_steps``.
+    ``reset(options=...)`` accepts the scalar env's options (they apply to the sub-envs being
+    reset, for that episode) and gymnasium's ``reset_mask``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: str | Path | Scenario | Mapping[str, Any] = "randomized",
+        dt: float = DT,
+        u_max: float = U_MAX,
+        obs_noise: float | tuple[float, float] = 0.0,
+        max_episode_steps: int | None = 10_000,
+        render_mode: str | None = None,
+    ) -> None:
+        if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
+            raise ValueError(f"num_envs: expected a positive integer, got {num_envs!r}")
+        if max_episode_steps is not None and not (
+            isinstance(max_episode_steps, int | np.integer) and max_episode_steps >= 1
+        ):
+            raise ValueError(f"max_episode_steps: expected a positive integer or None, got {max_episode_steps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}")
+        self.num_envs = int(num_envs)
+        self.scenario = resolve_scenario(scenario)
+        self.dt, self.u_max = check_settings(dt, u_max)
+        self.obs_noise = parse_noise(obs_noise)
+        self.max_episode_steps = max_episode_steps
+        self.render_mode = render_mode
+        self.single_action_space = spaces.Box(-self.u_max, self.u_max, (N_JOINTS,), np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._batch = ArmBatch(self.num_envs, self.dt, self.u_max, self.obs_noise)
+        self._rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        self._b = np.zeros((self.num_envs, N_JOINTS))
+        self._prev_done = np.zeros(self.num_envs, dtype=bool)
+        self._mask = np.ones(self.num_envs, dtype=bool)
+        self._started = False
+        self._last_obs = np.zeros((self.num_envs, OBS_SIZE), dtype=np.float32)
+        self._renderer: Any = None
+
+    # ------------------------------------------------------------------ seeding and resets
+    def _seed(self, seed: int | Sequence[int | None] | None) -> None:
+        if seed is None:
+            return
+        if isinstance(seed, int | np.integer):
+            seeds: Sequence[int | None] = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: expected an int or a list of {self.num_envs} seeds, got {len(seeds)} seeds")
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self._rngs[i] = seeding.np_random(int(s))[0]
+
+    def _reset_rows(self, rows: np.ndarray, options: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
+        scenario = episode_scenario(self.scenario, options)
+        episodes, noise_seeds = [], []
+        for r in rows:
+            rng = self._rngs[r]
+            episodes.append(scenario.sample(rng, self.dt))
+            noise_seeds.append(int(rng.integers(2**63)))
+        obs, f = self._batch.load(rows, episodes, noise_seeds)
+        b = self._b.copy()  # a new read-only array: infos handed out earlier never change
+        b[rows] = np.concatenate([e.plant.b for e in episodes])
+        b.setflags(write=False)
+        self._b = b
+        return obs, f
+
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all sub-envs, or those in ``options["reset_mask"]``."""
+        self._seed(seed)
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+                raise ValueError(f"reset_mask: expected a bool array of shape ({self.num_envs},), got {mask!r}")
+            if not self._started and not mask.all():
+                raise ValueError("reset_mask: the first reset must reset every sub-env")
+        else:
+            mask = np.ones(self.num_envs, dtype=bool)
+        rows = np.flatnonzero(mask)
+        obs_rows, f_rows = self._reset_rows(rows, options)
+        self._started = True
+        self._prev_done[rows] = False
+        obs = self._last_obs.copy()
+        obs[rows] = obs_rows
+        self._last_obs = obs
+        f = np.zeros((self.num_envs, N_JOINTS))
+        f[rows] = f_rows
+        info = self._info(
+            self._batch.error(), np.zeros((self.num_envs, N_JOINTS)), f, np.zeros(self.num_envs, dtype=bool)
+        )
+        return obs, info
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Apply ``actions`` [V], shape ``(num_envs, 3)``, for one control period."""
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        a = check_action(actions, (self.num_envs, N_JOINTS))
+        res = self._batch.step(a)
+        obs, reward, terminated = res.obs, res.reward, res.failed
+        k = self._batch.steps_done()
+        if self.max_episode_steps is not None:
+            truncated = (k >= self.max_episode_steps) & ~terminated
+        else:
+            truncated = np.zeros(self.num_envs, dtype=bool)
+        error, u, f = res.error, res.u, res.f
+        if self._prev_done.any():
+            rows = np.flatnonzero(self._prev_done)
+            obs_rows, f_rows = self._reset_rows(rows, None)
+            obs[rows] = obs_rows
+            reward[rows] = 0.0
+            terminated[rows] = False
+            truncated[rows] = False
+            error[rows] = self._batch.error(rows)
+            u[rows] = 0.0
+            f[rows] = f_rows
+        self._prev_done = terminated | truncated
+        self._last_obs = obs
+        return obs, reward, terminated, truncated, self._info(error, u, f, terminated)
+
+    def _info(self, error: np.ndarray, u: np.ndarray, f: np.ndarray, failure: np.ndarray) -> dict[str, Any]:
+        m = self._mask
+        return {
+            "time": self._batch.steps_done() * self.dt,
+            "_time": m,
+            "error": error,
+            "_error": m,
+            "u": u,
+            "_u": m,
+            "f": f,
+            "_f": m,
+            "b": self._b,
+            "_b": m,
+            "failure": failure,
+            "_failure": m,
+        }
+
+    @property
+    def state(self) -> np.ndarray:
+        """True states (theta [deg], theta_d [deg/s]) as a copy, shape ``(num_envs, 2, 3)``."""
+        return self._batch.true_state()
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One ``rgb_array`` frame per sub-env (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            return None
+        from astsmc_gym.rendering import ArmRenderer
+
+        if self._renderer is None:
+            self._renderer = ArmRenderer("rgb_array", fps=self.metadata["render_fps"])
+        b, t = self._batch, self._batch.steps_done() * self.dt
+        return tuple(
+            self._renderer.render(theta=b.theta[i], theta_ref=b.ref_buf[i, 0:3], time=float(t[i]))
+            for i in range(self.num_envs)
+        )
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Release the renderer."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,1 @@
+"""Fixed control-theory policies for ThreeDofArm-v0 (the paper's STSMC and ASTSMC, classical references)."""

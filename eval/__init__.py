@@ -1,0 +1,1 @@
+"""Evaluation: the paper's reproduction, the leaderboard and a demo."""

@@ -1,0 +1,1 @@
+"""Training of learned (residual) policies with stable-baselines3."""
