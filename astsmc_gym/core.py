@@ -9,7 +9,6 @@ two envs cannot drift apart.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numba
@@ -44,23 +43,31 @@ REWARD_SCALE_DEG = 10.0  #: reward = -mean_i (e_i / 10 deg)^2
 
 
 def check_action(action: object, shape: tuple[int, ...]) -> np.ndarray:
-    """Validate an action [V]: a finite array of ``shape``. Returns it as float64.
+    """Validate an action [V]: a finite array of ``shape``. Returns it as float32 or float64.
 
     Raises:
         ValueError: naming the bad value when the shape is wrong or an entry is NaN or infinite.
 
     """
-    try:
-        a = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be an array of volts of shape {shape}, got {action!r}") from None
+    a = np.asarray(action)
+    if a.dtype != np.float32 and a.dtype != np.float64:
+        try:
+            a = a.astype(np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be an array of volts of shape {shape}, got {action!r}") from None
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape} (volts per joint), got shape {a.shape}: {action!r}")
-    flat = a.ravel()
-    # one dot product is NaN/inf iff an entry is (or the squares overflow: then look closer)
-    if not flat.dot(flat) < math.inf and not np.isfinite(flat).all():
+    if not _all_finite(a.ravel()):
         raise ValueError(f"action must be finite (volts per joint), got {action!r}")
     return a
+
+
+@numba.njit(cache=True, nogil=True)
+def _all_finite(x: np.ndarray) -> bool:  # pragma: no cover - compiled
+    for v in x:
+        if not np.isfinite(v):
+            return False
+    return True
 
 
 class StepResult(NamedTuple):
@@ -171,10 +178,12 @@ class ArmBatch:
         """Advance every episode by one period under ``action`` [V], shape ``(n, 3)``, already
         validated by :func:`check_action`; values beyond +-u_max are saturated.
         """
-        u, f = plant.step(self.state, action, self.u_max, self.disc)
+        u, f, z0, z1 = plant.predict(self.state, action, self.u_max, self.disc)
         self.now += 1
         self.ref.update(self.now, self.ref_buf)
-        obs, reward, failed, error = _observe_kernel(self.state, self.ref_buf, _REWARD_FACTOR, ENVELOPE_DEG)
+        obs, reward, failed, error = _finish(
+            self.state, self.disc.corr, z0, z1, self.ref_buf, _REWARD_FACTOR, ENVELOPE_DEG
+        )
         if self._noisy:
             obs = self._add_noise(obs, np.arange(self.n))
         return StepResult(obs, reward, failed, error, u, f)
@@ -198,11 +207,18 @@ def _assemble(ref: np.ndarray, theta: np.ndarray, omega: np.ndarray) -> np.ndarr
 
 
 @numba.njit(cache=True, nogil=True)
-def _observe_kernel(
-    state: np.ndarray, ref: np.ndarray, reward_factor: float, envelope: float
+def _finish(
+    state: np.ndarray,
+    kc: np.ndarray,
+    z0: np.ndarray,
+    z1: np.ndarray,
+    ref: np.ndarray,
+    reward_factor: float,
+    envelope: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """Error, reward, failure and float32 observation from the true state; failed rows are
-    clamped to finite values so that no NaN or inf reaches an observation.
+    """Complete the period (:func:`plant.correct_element`), then error, reward, failure and
+    float32 observation from the true state, in one pass; failed rows are clamped to finite
+    values so that no NaN or inf reaches an observation.
     """
     n = ref.shape[0]
     obs = np.empty((n, 15), dtype=np.float32)
@@ -212,6 +228,7 @@ def _observe_kernel(
     for i in range(n):
         sq = 0.0
         for j in range(3):
+            plant.correct_element(state, kc, z0, z1, i, j)
             e = ref[i, j] - state[0, i, j]
             error[i, j] = e
             sq += e * e

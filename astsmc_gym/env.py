@@ -103,7 +103,9 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Episode End
     * Termination, with ``info["failure"] = True``, when |theta_i| > 720 deg or the state is not
       finite (no NaN ever reaches an observation).
-    * Truncation by the time limit: 10 000 periods (10 s at 1 kHz) as registered.
+    * Truncation after the scenario's ``duration`` (10 s for every preset: 10 000 periods at
+      1 kHz), and by the registered time limit of 10 000 periods, whichever comes first (with
+      another ``dt``, pass ``max_episode_steps`` to ``gymnasium.make`` to match).
 
     ## Info
     ``time`` [s] of the observation; ``error`` theta_ref - theta [deg] (true state); ``u`` the
@@ -146,6 +148,7 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._b = np.zeros(N_JOINTS)
         self._renderer: Any = None
         self._episode_scenario = self.scenario
+        self._episode_steps = round(self.scenario.duration / self.dt)
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -158,6 +161,7 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         noise_seed = int(self.np_random.integers(2**63))
         obs, f = self._batch.load(_ROW0, [episode], [noise_seed])
         self._episode_scenario = scenario
+        self._episode_steps = round(scenario.duration / self.dt)
         self._b = episode.plant.b[0].copy()
         self._b.setflags(write=False)
         err = self._batch.error(_ROW0)[0]
@@ -171,8 +175,9 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         a = check_action(action, (N_JOINTS,))
         res = self._batch.step(a[None, :])
         failed = bool(res.failed[0])
+        k = self._batch.now - int(self._batch.origin[0])
         info = {
-            "time": (self._batch.now - int(self._batch.origin[0])) * self.dt,
+            "time": k * self.dt,
             "error": res.error[0],
             "u": res.u[0],
             "f": res.f[0],
@@ -181,7 +186,8 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         }
         if self.render_mode == "human":
             self.render()
-        return res.obs[0], float(res.reward[0]), failed, False, info
+        truncated = k >= self._episode_steps and not failed
+        return res.obs[0], float(res.reward[0]), failed, truncated, info
 
     @property
     def state(self) -> np.ndarray:

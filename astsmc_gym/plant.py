@@ -48,7 +48,17 @@ import numba
 import numpy as np
 import scipy.linalg
 
-__all__ = ["COEF_NAMES", "Discretization", "PlantParams", "derivatives", "perturbation", "step"]
+__all__ = [
+    "COEF_NAMES",
+    "CORR_NAMES",
+    "Discretization",
+    "PlantParams",
+    "correct_element",
+    "derivatives",
+    "perturbation",
+    "predict",
+    "step",
+]
 
 
 @dataclass(frozen=True)
@@ -124,38 +134,37 @@ def derivatives(
     return p.a * u + p.b * theta_d + p.c * theta + perturbation(p, t, theta_d)
 
 
-#: rows of :attr:`Discretization.coef`
+#: coefficients of the predictor, the last axis of :attr:`Discretization.coef`
 COEF_NAMES = (
     "p00",
     "p01",
     "s0",
     "c0",
-    "g00",
-    "g01",  # angle row of the exact map
+    "g00",  # angle row of the exact map
     "p10",
     "p11",
     "s1",
     "c1",
-    "g10",
-    "g11",  # rate row
+    "g10",  # rate row
     "cos",
     "sin",  # rotation of the vibration's phase over one period
-    "neg_friction",
-    "inv_width",  # -F [deg/s^2], 1 / v_F [s/deg]
     "a",
     "rho_b",
-    "vibration_amp",  # a [deg/s^2/V], rho b [1/s], A [deg/s^2]
+    "vibration_amp",
+    "inv_width",  # a [deg/s^2/V], rho b [1/s], A [deg/s^2], 1/v_F [s/deg]
 )
-_INV_WIDTH = COEF_NAMES.index("inv_width")
+#: coefficients of the corrector, the last axis of :attr:`Discretization.corr`
+CORR_NAMES = ("neg_friction", "g01", "g11")  # -F [deg/s^2]; response to a forcing ramp
 
 
 @dataclass
 class Discretization:
     """Exact one-period maps of a batch for a control period ``dt`` [s].
 
-    ``coef`` has shape ``(n, 3, 19)`` (one joint's coefficients side by side in memory), named
-    by :data:`COEF_NAMES`; ``inv_width`` is also kept apart, contiguous. Over one period,
-    with ``g_k`` the forcing at its start and ``dg = g_{k+1} - g_k`` [deg/s^2]::
+    ``coef`` has shape ``(n, 3, 16)`` and ``corr`` ``(n, 3, 3)`` (one joint's coefficients
+    side by side in memory), named by :data:`COEF_NAMES` and :data:`CORR_NAMES`;
+    ``inv_width`` = 1 / v_F [s/deg] is also kept apart, contiguous. Over one period, with
+    ``g_k`` the forcing at its start and ``dg = g_{k+1} - g_k`` [deg/s^2]::
 
         theta_next   = p00 theta + p01 theta_d + s0 w_s + c0 w_c + g00 g_k + g01 dg
         theta_d_next = p10 theta + p11 theta_d + s1 w_s + c1 w_c + g10 g_k + g11 dg
@@ -164,11 +173,14 @@ class Discretization:
 
     dt: float
     coef: np.ndarray
-    inv_width: np.ndarray  #: 1 / v_F [s/deg], ``(n, 3)``
+    corr: np.ndarray
+    inv_width: np.ndarray
 
     def __getattr__(self, name: str) -> np.ndarray:
         if name in COEF_NAMES:
             return self.coef[..., COEF_NAMES.index(name)]
+        if name in CORR_NAMES:
+            return self.corr[..., CORR_NAMES.index(name)]
         raise AttributeError(name)
 
     @classmethod
@@ -194,29 +206,33 @@ class Discretization:
             "s0": e[..., 0, 2],
             "c0": e[..., 0, 3],
             "g00": e[..., 0, 4],
-            "g01": e[..., 0, 5] / dt,
             "p10": e[..., 1, 0],
             "p11": e[..., 1, 1],
             "s1": e[..., 1, 2],
             "c1": e[..., 1, 3],
             "g10": e[..., 1, 4],
-            "g11": e[..., 1, 5] / dt,
             "cos": e[..., 2, 2],
             "sin": e[..., 2, 3],
-            "neg_friction": -p.friction,
-            "inv_width": 1.0 / p.friction_width,
             "a": p.a,
             "rho_b": p.rho * p.b,
             "vibration_amp": p.vibration_amp,
+            "inv_width": 1.0 / p.friction_width,
+            "neg_friction": -p.friction,
+            "g01": e[..., 0, 5] / dt,
+            "g11": e[..., 1, 5] / dt,
         }
-        coef = np.ascontiguousarray(np.stack([rows[k] for k in COEF_NAMES], axis=-1), dtype=np.float64)
-        return cls(dt=float(dt), coef=coef, inv_width=coef[..., _INV_WIDTH].copy())
+
+        def pack(names: tuple[str, ...]) -> np.ndarray:
+            return np.ascontiguousarray(np.stack([rows[k] for k in names], axis=-1), dtype=np.float64)
+
+        return cls(dt=float(dt), coef=pack(COEF_NAMES), corr=pack(CORR_NAMES), inv_width=pack(("inv_width",))[..., 0])
 
     def assign(self, rows: np.ndarray, other: Discretization) -> None:
         """Overwrite the maps of episodes ``rows`` with those of ``other`` (same dt)."""
         if other.dt != self.dt:
             raise ValueError(f"cannot mix control periods {self.dt} s and {other.dt} s in one batch")
         self.coef[rows] = other.coef
+        self.corr[rows] = other.corr
         self.inv_width[rows] = other.inv_width
 
 
@@ -226,7 +242,8 @@ def step(state: np.ndarray, action: np.ndarray, u_max: float, d: Discretization)
     Args:
         state: ``(4, n, 3)``: angle [deg], rate [deg/s], and ``sin, cos(2 pi nu t + phi)`` of
             the vibration at the period's start; updated in place to the period's end.
-        action: commanded voltage [V], ``(n, 3)``, finite (see ``check_action``).
+        action: commanded voltage [V], ``(n, 3)``, float32 or float64, finite (see
+            ``check_action``).
         u_max: saturation [V]; the applied voltage is ``clip(action, -u_max, u_max)``.
         d: the discretisation of this batch.
 
@@ -235,15 +252,26 @@ def step(state: np.ndarray, action: np.ndarray, u_max: float, d: Discretization)
         [deg/s^2], both ``(n, 3)``.
 
     """
-    z0 = np.tanh(state[1] * d.inv_width)  # numpy's SIMD tanh: one algorithm for every element
-    u, f, arg = _predict(state, np.ascontiguousarray(action, dtype=np.float64), float(u_max), d.coef, z0)
-    _correct(state, d.coef, z0, np.tanh(arg))
+    u, f, z0, z1 = predict(state, action, u_max, d)
+    _correct(state, d.corr, z0, z1)
     return u, f
+
+
+def predict(
+    state: np.ndarray, action: np.ndarray, u_max: float, d: Discretization
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The first half of :func:`step`: the exact step with the forcing held (ETD2RK's
+    predictor), in place. Returns ``(u, f, z0, z1)``; :func:`correct_element` over every
+    element with ``z0, z1`` completes the step (a caller may fuse that loop with its own).
+    """
+    z0 = np.tanh(state[1] * d.inv_width)  # numpy's SIMD tanh: one algorithm for every element
+    u, f, arg = _predict(state, action, float(u_max), d.coef, d.corr, z0)
+    return u, f, z0, np.tanh(arg)
 
 
 @numba.njit(cache=True, nogil=True)
 def _predict(
-    state: np.ndarray, action: np.ndarray, u_max: float, k: np.ndarray, z0: np.ndarray
+    state: np.ndarray, action: np.ndarray, u_max: float, k: np.ndarray, kc: np.ndarray, z0: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
     """Exact step with the forcing held at its start value (the ETD2RK predictor); rotates
     the vibration's phase. Returns u, f and the friction's argument at the predicted rate.
@@ -254,29 +282,36 @@ def _predict(
     arg = np.empty((n, 3))
     for i in range(n):
         for j in range(3):
-            u = min(max(action[i, j], -u_max), u_max)
+            c = k[i, j]
+            u = min(max(np.float64(action[i, j]), -u_max), u_max)
             th, om, ws, wc = state[0, i, j], state[1, i, j], state[2, i, j], state[3, i, j]
-            q0 = k[i, j, 14] * z0[i, j]
-            g = k[i, j, 16] * u + q0
-            th1 = k[i, j, 0] * th + k[i, j, 1] * om + k[i, j, 2] * ws + k[i, j, 3] * wc + k[i, j, 4] * g
-            om1 = k[i, j, 6] * th + k[i, j, 7] * om + k[i, j, 8] * ws + k[i, j, 9] * wc + k[i, j, 10] * g
-            state[0, i, j] = th1
+            q0 = kc[i, j, 0] * z0[i, j]
+            g = c[12] * u + q0
+            om1 = c[5] * th + c[6] * om + c[7] * ws + c[8] * wc + c[9] * g
+            state[0, i, j] = c[0] * th + c[1] * om + c[2] * ws + c[3] * wc + c[4] * g
             state[1, i, j] = om1
-            cs, sn = k[i, j, 12], k[i, j, 13]
-            state[2, i, j] = cs * ws + sn * wc
-            state[3, i, j] = cs * wc - sn * ws
-            arg[i, j] = om1 * k[i, j, 15]
+            state[2, i, j] = c[10] * ws + c[11] * wc
+            state[3, i, j] = c[10] * wc - c[11] * ws
+            arg[i, j] = om1 * c[15]
             u_out[i, j] = u
-            f_out[i, j] = k[i, j, 17] * om + k[i, j, 18] * ws + q0
+            f_out[i, j] = c[13] * om + c[14] * ws + q0
     return u_out, f_out, arg
 
 
+@numba.njit(cache=True, inline="always")
+def correct_element(
+    state: np.ndarray, kc: np.ndarray, z0: np.ndarray, z1: np.ndarray, i: int, j: int
+) -> None:  # pragma: no cover
+    """ETD2RK's corrector for joint j of episode i: add the response to the friction's change
+    over the period, taken linear in time (compiled; call from numba code).
+    """
+    dq = kc[i, j, 0] * z1[i, j] - kc[i, j, 0] * z0[i, j]
+    state[0, i, j] += kc[i, j, 1] * dq
+    state[1, i, j] += kc[i, j, 2] * dq
+
+
 @numba.njit(cache=True, nogil=True)
-def _correct(state: np.ndarray, k: np.ndarray, z0: np.ndarray, z1: np.ndarray) -> None:  # pragma: no cover
-    """Add the friction's change over the period, taken linear in time (ETD2RK corrector)."""
-    n = z0.shape[0]
-    for i in range(n):
+def _correct(state: np.ndarray, kc: np.ndarray, z0: np.ndarray, z1: np.ndarray) -> None:  # pragma: no cover
+    for i in range(z0.shape[0]):
         for j in range(3):
-            dq = k[i, j, 14] * z1[i, j] - k[i, j, 14] * z0[i, j]
-            state[0, i, j] += k[i, j, 5] * dq
-            state[1, i, j] += k[i, j, 11] * dq
+            correct_element(state, kc, z0, z1, i, j)

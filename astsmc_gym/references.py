@@ -125,8 +125,8 @@ class ReferenceSpec:
                 omega=2.0 * np.pi * self.frequency.sample(rng),
                 phase=self.phase.sample(rng),
             )
-        shortest = max(float(self.hold.low.min()), dt)
-        count = math.ceil(duration / shortest) + 1
+        shortest = max(round(float(self.hold.low.min()) / dt), 1)  # periods, as holds are rounded
+        count = math.ceil(round(duration / dt) / shortest) + 1
         targets = self.target.sample(rng, size=count)  # (count, 3)
         holds = np.maximum(np.rint(self.hold.sample(rng, size=count) / dt), 1).astype(np.int64)
         starts = np.zeros_like(holds)
@@ -206,13 +206,16 @@ def _point(
     q = targets[m]
     if move > 0.0:
         q_prev = targets[m - 1] if m > 0 else theta0
-        tau = min(max((k - starts[m]) / move, 0.0), 1.0)
-        T = move * dt
-        dq = q - q_prev
-        tau2 = tau * tau
-        pos = q_prev + dq * (tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2))
-        vel = dq * (30.0 * tau2 * (1.0 - tau) ** 2 / T)
-        acc = dq * (60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T))
+        tau = max((k - starts[m]) / move, 0.0)
+        if tau >= 1.0:  # the move is over: hold the target exactly
+            pos, vel, acc = q, 0.0, 0.0
+        else:
+            T = move * dt
+            dq = q - q_prev
+            tau2 = tau * tau
+            pos = q_prev + dq * (tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2))
+            vel = dq * (30.0 * tau2 * (1.0 - tau) ** 2 / T)
+            acc = dq * (60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T))
     else:
         pos, vel, acc = q, 0.0, 0.0
     if amp != 0.0:

@@ -249,7 +249,9 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ValueError(
             f"scenario file {str(p)!r} is not valid {p.suffix.lstrip('.').upper() or 'YAML'}: {e}"
         ) from None
-    if "name" not in (data or {}) and isinstance(data, Mapping):
+    if not isinstance(data, Mapping):
+        raise ValueError(f"scenario file {str(p)!r}: expected a mapping of scenario fields, got {type(data).__name__}")
+    if "name" not in data:
         data = {**data, "name": p.stem}
     return Scenario.from_data(data)
 

@@ -30,7 +30,8 @@ class ThreeDofArmVectorEnv(VectorEnv):
 
     Autoreset follows gymnasium 1.x's ``NEXT_STEP`` mode: the step after a sub-env ends
     returns its first observation of the new episode, with reward 0 and both flags False.
-    Episodes are truncated after ``max_episode_steps`` periods.
+    Episodes are truncated after the scenario's ``duration`` or ``max_episode_steps``
+    periods, whichever comes first.
 
     ``info`` holds arrays over the sub-envs (each with gymnasium's ``_key`` mask): ``time`` [s],
     ``error`` [deg], ``u`` [V], ``f`` [deg/s^2], ``b`` [1/s], ``failure``. Arguments are those of
@@ -73,6 +74,7 @@ class ThreeDofArmVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._b = np.zeros((self.num_envs, N_JOINTS))
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
+        self._limit = np.zeros(self.num_envs, dtype=np.int64)  # periods before truncation
         self._mask = np.ones(self.num_envs, dtype=bool)
         self._started = False
         self._last_obs = np.zeros((self.num_envs, OBS_SIZE), dtype=np.float32)
@@ -100,6 +102,8 @@ class ThreeDofArmVectorEnv(VectorEnv):
             episodes.append(scenario.sample(rng, self.dt))
             noise_seeds.append(int(rng.integers(2**63)))
         obs, f = self._batch.load(rows, episodes, noise_seeds)
+        steps = round(scenario.duration / self.dt)
+        self._limit[rows] = steps if self.max_episode_steps is None else min(steps, self.max_episode_steps)
         b = self._b.copy()  # a new read-only array: infos handed out earlier never change
         b[rows] = np.concatenate([e.plant.b for e in episodes])
         b.setflags(write=False)
@@ -121,6 +125,7 @@ class ThreeDofArmVectorEnv(VectorEnv):
             mask = np.ones(self.num_envs, dtype=bool)
         rows = np.flatnonzero(mask)
         obs_rows, f_rows = self._reset_rows(rows, options)
+        self._time = self._batch.steps_done() * self.dt
         self._started = True
         self._prev_done[rows] = False
         obs = self._last_obs.copy()
@@ -142,15 +147,14 @@ class ThreeDofArmVectorEnv(VectorEnv):
         res = self._batch.step(a)
         obs, reward, terminated = res.obs, res.reward, res.failed
         k = self._batch.steps_done()
-        if self.max_episode_steps is not None:
-            truncated = (k >= self.max_episode_steps) & ~terminated
-        else:
-            truncated = np.zeros(self.num_envs, dtype=bool)
+        self._time = k * self.dt
+        truncated = (k >= self._limit) & ~terminated
         error, u, f = res.error, res.u, res.f
         if self._prev_done.any():
             rows = np.flatnonzero(self._prev_done)
             obs_rows, f_rows = self._reset_rows(rows, None)
             obs[rows] = obs_rows
+            self._time[rows] = 0.0
             reward[rows] = 0.0
             terminated[rows] = False
             truncated[rows] = False
@@ -164,7 +168,7 @@ class ThreeDofArmVectorEnv(VectorEnv):
     def _info(self, error: np.ndarray, u: np.ndarray, f: np.ndarray, failure: np.ndarray) -> dict[str, Any]:
         m = self._mask
         return {
-            "time": self._batch.steps_done() * self.dt,
+            "time": self._time,
             "_time": m,
             "error": error,
             "_error": m,

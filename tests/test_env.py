@@ -337,3 +337,18 @@ def test_reset_options_override_one_episode_only():
     np.testing.assert_array_equal(obs[:3], [10.0, 10.0, 10.0])
     _, info = env.reset(seed=0)
     assert np.all(info["b"] != astsmc_gym.B_PERTURBED)  # back to the env's scenario
+
+
+def test_episode_length_follows_the_scenario_duration():
+    env = gym.make(ENV_ID, scenario={"base": "paper-nominal", "duration": 0.5}, dt=2e-3)
+    env.reset(seed=0)
+    steps, trunc = 0, False
+    while not trunc:
+        _, _, _, trunc, info = env.step(np.zeros(3, dtype=np.float32))
+        steps += 1
+    assert steps == 250 and info["time"] == pytest.approx(0.5)
+    venv = gym.make_vec(ENV_ID, num_envs=2, scenario={"base": "paper-nominal", "duration": 0.5}, dt=2e-3)
+    venv.reset(seed=0)
+    for k in range(250):
+        _, _, _, trunc, _ = venv.step(np.zeros((2, 3), dtype=np.float32))
+        assert trunc.all() == (k == 249)
