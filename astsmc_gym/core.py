@@ -77,6 +77,8 @@ class StepResult(NamedTuple):
         obs: observations, ``(n, 15)`` float32 (layout :data:`OBS_LABELS`).
         reward: ``-mean_i (e_i / 10 deg)^2``, ``(n,)``.
         failed: state left the envelope (|theta| > 720 deg or non-finite), ``(n,)``.
+        truncated: the episode reached its length (and did not fail), ``(n,)``.
+        time: time of the observation since the episode's start [s], ``(n,)``.
         error: tracking error theta_ref - theta from the true state [deg], ``(n, 3)``.
         u: applied (saturated) voltage over the period [V], ``(n, 3)``.
         f: perturbation f_i at the period's start [deg/s^2], ``(n, 3)``.
@@ -86,6 +88,8 @@ class StepResult(NamedTuple):
     obs: np.ndarray
     reward: np.ndarray
     failed: np.ndarray
+    truncated: np.ndarray
+    time: np.ndarray
     error: np.ndarray
     u: np.ndarray
     f: np.ndarray
@@ -130,6 +134,8 @@ class ArmBatch:
             self.dt,
         )
         self._noise_rngs: list[np.random.Generator | None] = [None] * n
+        self.limit = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)  # periods of each episode
+        self._arg0 = np.zeros((n, N_JOINTS))  # theta_d / v_F at the period's start, for the friction
 
     @property
     def theta(self) -> np.ndarray:
@@ -142,14 +148,20 @@ class ArmBatch:
         return self.state[1]
 
     # ------------------------------------------------------------------ episodes
-    def load(self, rows: np.ndarray, episodes: list[Episode], noise_seeds: list[int]) -> tuple[np.ndarray, np.ndarray]:
-        """Start ``episodes`` in ``rows`` at the current period. Returns (obs, f) of those rows."""
+    def load(
+        self, rows: np.ndarray, episodes: list[Episode], noise_seeds: list[int], limits: list[int]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Start ``episodes`` in ``rows`` at the current period, each to last ``limits``
+        periods. Returns (obs, f) of those rows.
+        """
         rows = np.asarray(rows, dtype=np.intp)
+        self.limit[rows] = limits
         new = PlantParams.stack([e.plant for e in episodes])
         self.disc.assign(rows, Discretization.from_params(new, self.dt))
         theta0 = np.stack([e.theta0 for e in episodes])
         self.state[0, rows] = theta0
         self.state[1, rows] = 0.0
+        self._arg0[rows] = 0.0
         self.state[2, rows] = np.sin(new.vibration_phase)
         self.state[3, rows] = np.cos(new.vibration_phase)
         self.origin[rows] = self.now
@@ -178,15 +190,27 @@ class ArmBatch:
         """Advance every episode by one period under ``action`` [V], shape ``(n, 3)``, already
         validated by :func:`check_action`; values beyond +-u_max are saturated.
         """
-        u, f, z0, z1 = plant.predict(self.state, action, self.u_max, self.disc)
+        u, f, z0, z1 = plant.predict(self.state, action, self.u_max, self.disc, self._arg0)
         self.now += 1
         self.ref.update(self.now, self.ref_buf)
-        obs, reward, failed, error = _finish(
-            self.state, self.disc.corr, z0, z1, self.ref_buf, _REWARD_FACTOR, ENVELOPE_DEG
+        obs, reward, failed, truncated, time, error = _finish(
+            self.state,
+            self.disc.corr,
+            z0,
+            z1,
+            self.ref_buf,
+            self.disc.inv_width,
+            self._arg0,
+            self.now,
+            self.origin,
+            self.limit,
+            self.dt,
+            _REWARD_FACTOR,
+            ENVELOPE_DEG,
         )
         if self._noisy:
             obs = self._add_noise(obs, np.arange(self.n))
-        return StepResult(obs, reward, failed, error, u, f)
+        return StepResult(obs, reward, failed, truncated, time, error, u, f)
 
     def _add_noise(self, obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
         if self._noisy:
@@ -213,17 +237,26 @@ def _finish(
     z0: np.ndarray,
     z1: np.ndarray,
     ref: np.ndarray,
+    inv_width: np.ndarray,
+    arg0: np.ndarray,
+    now: int,
+    origin: np.ndarray,
+    limit: np.ndarray,
+    dt: float,
     reward_factor: float,
     envelope: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """Complete the period (:func:`plant.correct_element`), then error, reward, failure and
-    float32 observation from the true state, in one pass; failed rows are clamped to finite
-    values so that no NaN or inf reaches an observation.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
+    """Complete the period (:func:`plant.correct_element`), then error, reward, failure,
+    truncation, time and float32 observation from the true state, in one pass; failed rows
+    are clamped to finite values so that no NaN or inf reaches an observation. Leaves the
+    friction's argument theta_d / v_F for the next period in ``arg0``.
     """
     n = ref.shape[0]
     obs = np.empty((n, 15), dtype=np.float32)
     reward = np.empty(n)
     failed = np.zeros(n, dtype=np.bool_)
+    truncated = np.empty(n, dtype=np.bool_)
+    time = np.empty(n)
     error = np.empty((n, 3))
     for i in range(n):
         sq = 0.0
@@ -245,4 +278,8 @@ def _finish(
         for j in range(3):
             obs[i, 9 + j] = state[0, i, j]
             obs[i, 12 + j] = state[1, i, j]
-    return obs, reward, failed, error
+            arg0[i, j] = state[1, i, j] * inv_width[i, j]
+        k = now - origin[i]
+        truncated[i] = k >= limit[i] and not failed[i]
+        time[i] = k * dt
+    return obs, reward, failed, truncated, time, error

@@ -148,7 +148,6 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._b = np.zeros(N_JOINTS)
         self._renderer: Any = None
         self._episode_scenario = self.scenario
-        self._episode_steps = round(self.scenario.duration / self.dt)
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -159,9 +158,8 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         scenario = episode_scenario(self.scenario, options)
         episode = scenario.sample(self.np_random, self.dt)
         noise_seed = int(self.np_random.integers(2**63))
-        obs, f = self._batch.load(_ROW0, [episode], [noise_seed])
+        obs, f = self._batch.load(_ROW0, [episode], [noise_seed], [round(scenario.duration / self.dt)])
         self._episode_scenario = scenario
-        self._episode_steps = round(scenario.duration / self.dt)
         self._b = episode.plant.b[0].copy()
         self._b.setflags(write=False)
         err = self._batch.error(_ROW0)[0]
@@ -175,9 +173,8 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         a = check_action(action, (N_JOINTS,))
         res = self._batch.step(a[None, :])
         failed = bool(res.failed[0])
-        k = self._batch.now - int(self._batch.origin[0])
         info = {
-            "time": k * self.dt,
+            "time": float(res.time[0]),
             "error": res.error[0],
             "u": res.u[0],
             "f": res.f[0],
@@ -186,8 +183,7 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         }
         if self.render_mode == "human":
             self.render()
-        truncated = k >= self._episode_steps and not failed
-        return res.obs[0], float(res.reward[0]), failed, truncated, info
+        return res.obs[0], float(res.reward[0]), failed, bool(res.truncated[0]), info
 
     @property
     def state(self) -> np.ndarray:

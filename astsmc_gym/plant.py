@@ -258,13 +258,14 @@ def step(state: np.ndarray, action: np.ndarray, u_max: float, d: Discretization)
 
 
 def predict(
-    state: np.ndarray, action: np.ndarray, u_max: float, d: Discretization
+    state: np.ndarray, action: np.ndarray, u_max: float, d: Discretization, arg0: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The first half of :func:`step`: the exact step with the forcing held (ETD2RK's
     predictor), in place. Returns ``(u, f, z0, z1)``; :func:`correct_element` over every
     element with ``z0, z1`` completes the step (a caller may fuse that loop with its own).
+    ``arg0`` may pass ``theta_d * inv_width`` when the caller already has it.
     """
-    z0 = np.tanh(state[1] * d.inv_width)  # numpy's SIMD tanh: one algorithm for every element
+    z0 = np.tanh(state[1] * d.inv_width if arg0 is None else arg0)  # numpy's SIMD tanh, same for every element
     u, f, arg = _predict(state, action, float(u_max), d.coef, d.corr, z0)
     return u, f, z0, np.tanh(arg)
 

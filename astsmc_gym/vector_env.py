@@ -74,7 +74,6 @@ class ThreeDofArmVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._b = np.zeros((self.num_envs, N_JOINTS))
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
-        self._limit = np.zeros(self.num_envs, dtype=np.int64)  # periods before truncation
         self._mask = np.ones(self.num_envs, dtype=bool)
         self._started = False
         self._last_obs = np.zeros((self.num_envs, OBS_SIZE), dtype=np.float32)
@@ -101,9 +100,9 @@ class ThreeDofArmVectorEnv(VectorEnv):
             rng = self._rngs[r]
             episodes.append(scenario.sample(rng, self.dt))
             noise_seeds.append(int(rng.integers(2**63)))
-        obs, f = self._batch.load(rows, episodes, noise_seeds)
         steps = round(scenario.duration / self.dt)
-        self._limit[rows] = steps if self.max_episode_steps is None else min(steps, self.max_episode_steps)
+        limit = steps if self.max_episode_steps is None else min(steps, self.max_episode_steps)
+        obs, f = self._batch.load(rows, episodes, noise_seeds, [limit] * len(rows))
         b = self._b.copy()  # a new read-only array: infos handed out earlier never change
         b[rows] = np.concatenate([e.plant.b for e in episodes])
         b.setflags(write=False)
@@ -145,10 +144,8 @@ class ThreeDofArmVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         a = check_action(actions, (self.num_envs, N_JOINTS))
         res = self._batch.step(a)
-        obs, reward, terminated = res.obs, res.reward, res.failed
-        k = self._batch.steps_done()
-        self._time = k * self.dt
-        truncated = (k >= self._limit) & ~terminated
+        obs, reward, terminated, truncated = res.obs, res.reward, res.failed, res.truncated
+        self._time = res.time
         error, u, f = res.error, res.u, res.f
         if self._prev_done.any():
             rows = np.flatnonzero(self._prev_done)
