@@ -149,3 +149,21 @@ def test_missing_pygame_message(monkeypatch):
     monkeypatch.setitem(sys.modules, "pygame", None)
     with pytest.raises(DependencyNotInstalled, match=r"astsmc-gym\[render\]"):
         ArmRenderer("rgb_array")
+
+
+def test_rgb_array_works_under_gymnasiums_video_recorder(tmp_path):
+    pytest.importorskip("moviepy")
+    import gymnasium as gym
+
+    import astsmc_gym
+
+    env = gym.make(astsmc_gym.ENV_ID, scenario={"base": "paper-nominal", "duration": 0.2}, render_mode="rgb_array")
+    env = gym.wrappers.RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda e: True, disable_logger=True)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, term, trunc, _ = env.step(np.full(3, 2.0, dtype=np.float32))
+        done = term or trunc
+    env.close()
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
