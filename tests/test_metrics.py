@@ -1,0 +1,71 @@
+"""The shared metric against hand-computed values, and the rollout that feeds it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from astsmc_gym import metrics
+from astsmc_gym.evaluation import rollout
+from baselines.smc import ASTSMC
+
+
+def test_rms_by_hand():
+    # one episode, 4 periods, 3 joints
+    e = np.array([[[1.0, 0.0, 3.0], [-1.0, 0.0, -3.0], [1.0, 2.0, 3.0], [-1.0, -2.0, -3.0]]])
+    # joint 1: sqrt((1+1+1+1)/4) = 1; joint 2: sqrt((0+0+4+4)/4) = sqrt(2); joint 3: 3
+    np.testing.assert_allclose(metrics.rms(e), [[1.0, np.sqrt(2.0), 3.0]])
+    np.testing.assert_allclose(metrics.rms_score(e), [(1.0 + np.sqrt(2.0) + 3.0) / 3.0])
+
+
+def test_iae_effort_and_tv_by_hand():
+    dt = 0.5
+    e = np.array([[[1.0], [-2.0], [3.0], [0.0]]])
+    assert metrics.iae(e, dt)[0, 0] == pytest.approx((1 + 2 + 3 + 0) * 0.5)
+    u = np.array([[[0.0], [1.0], [-1.0], [-1.0]]])
+    assert metrics.effort_rms(u)[0, 0] == pytest.approx(np.sqrt((0 + 1 + 1 + 1) / 4))
+    # |1-0| + |-1-1| + |-1+1| = 3 V over 4 periods of 0.5 s = 2 s: 1.5 V/s
+    assert metrics.tv_rate(u, dt)[0, 0] == pytest.approx(1.5)
+
+
+def test_hold_after_holds_the_last_value_so_failing_never_looks_better():
+    e = np.array([[[1.0], [2.0], [50.0], [0.0], [0.0]], [[1.0], [1.0], [1.0], [1.0], [1.0]]])
+    held = metrics.hold_after(e, np.array([3, 5]))
+    np.testing.assert_array_equal(held[0, :, 0], [1.0, 2.0, 50.0, 50.0, 50.0])
+    np.testing.assert_array_equal(held[1], e[1])
+    assert metrics.rms(held)[0, 0] > metrics.rms(e)[0, 0]
+    with pytest.raises(ValueError, match="length"):
+        metrics.hold_after(e, np.array([0, 5]))
+
+
+def test_bad_traces_raise_value_error():
+    with pytest.raises(ValueError, match="error"):
+        metrics.rms(np.zeros((3, 4)))
+
+
+def test_rollout_samples_the_true_error_at_each_period_start():
+    r = rollout(ASTSMC(), "paper-nominal", [0], overrides={"duration": 0.5}, record=True)
+    assert r.error.shape == (1, 500, 3) and r.u.shape == (1, 500, 3)
+    np.testing.assert_array_equal(r.error[0, 0], [10.0, 10.0, 10.0])  # k = 0: the step, at rest
+    np.testing.assert_allclose(r.error, r.theta_ref - r.theta, atol=1e-12)
+    np.testing.assert_allclose(r.rms(), np.sqrt(np.mean((r.theta_ref - r.theta) ** 2, axis=1)))
+
+
+def test_rollout_with_measurement_noise_scores_the_true_state():
+    clean = rollout(ASTSMC(), "paper-nominal", [0], overrides={"duration": 0.5}, record=True)
+    noisy = rollout(ASTSMC(), "paper-nominal", [0], overrides={"duration": 0.5}, record=True, obs_noise=(0.5, 5.0))
+    np.testing.assert_allclose(noisy.error, noisy.theta_ref - noisy.theta, atol=1e-12)
+    assert not np.array_equal(noisy.u, clean.u)  # the controller saw the noise
+
+
+def test_rollout_holds_a_failed_episode():
+    class FullVoltage:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.full((obs.shape[0], 3), 10.0, dtype=np.float32), None
+
+    r = rollout(FullVoltage(), "paper-nominal", [0, 1])
+    assert r.failed.all()
+    k = int(r.length[0])
+    assert k < r.error.shape[1]
+    np.testing.assert_array_equal(r.error[0, k:], np.broadcast_to(r.error[0, k - 1], r.error[0, k:].shape))
+    assert np.abs(r.error[0, k - 1]).max() > 700.0  # the failing state's error is what is held
