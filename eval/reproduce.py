@@ -24,7 +24,7 @@ from astsmc_gym.evaluation import Rollout, rollout
 from astsmc_gym.params import DT, U_MAX
 from astsmc_gym.scenarios import get_scenario
 from baselines.smc import ASTSMC, STSMC
-from eval.io import write_json_atomic, write_with
+from eval.io import write_atomic, write_json_atomic, write_with
 from eval.paper_results import PAPER_RMS_DEG
 
 __all__ = ["CASES", "CONTROLLERS", "main", "reproduce"]
@@ -184,6 +184,24 @@ def reproduce(out: str | Path, dt: float = DT, u_max: float = U_MAX, figures: bo
     return res
 
 
+README_START, README_END = "<!-- reproduction:start -->", "<!-- reproduction:end -->"
+
+
+def readme_block(res: dict[str, Any]) -> str:
+    """The README's reproduction block: the command and the table it printed."""
+    return f"{README_START}\n```\n$ astsmc-reproduce --out docs/reproduction\n{format_table(res)}\n```\n{README_END}"
+
+
+def update_readme(path: str | Path, res: dict[str, Any]) -> None:
+    """Replace the block between the reproduction markers of ``path`` with :func:`readme_block`."""
+    text = Path(path).read_text()
+    if README_START not in text or README_END not in text:
+        raise ValueError(f"{path}: no {README_START} ... {README_END} block to update")
+    head, rest = text.split(README_START, 1)
+    _, tail = rest.split(README_END, 1)
+    write_atomic(path, head + readme_block(res) + tail)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command line: ``astsmc-reproduce --out DIR``."""
     p = argparse.ArgumentParser(description="Reproduce the paper's Tables 2-3 and Figs. 3-9.")
@@ -191,10 +209,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--dt", type=float, default=DT, help="control period [s] (default 0.001)")
     p.add_argument("--u-max", type=float, default=U_MAX, help="actuator saturation [V] (default 10)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--readme", help="also rewrite the reproduction block of this README")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     res = reproduce(args.out, dt=args.dt, u_max=args.u_max, figures=not args.no_figures)
     print(format_table(res))
+    if args.readme:
+        update_readme(args.readme, res)
     print(f"wrote {Path(args.out) / 'reproduction.json'} and figures in {time.perf_counter() - t0:.1f} s")
 
 

@@ -5,12 +5,13 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from eval.paper_results import PAPER_RMS_DEG
-from eval.reproduce import CONTROLLERS, format_table, reproduce
+from eval.reproduce import CONTROLLERS, README_END, README_START, format_table, readme_block, reproduce
 
 
 @pytest.fixture(scope="module")
@@ -66,3 +67,10 @@ def test_command_line_runs(tmp_path):
     )
     assert res.returncode == 0, res.stderr
     assert "Table 2" in res.stdout and (tmp_path / "reproduction.json").exists()
+
+
+def test_readme_shows_what_the_code_computes(result):
+    _, res = result
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    start, end = readme.index(README_START), readme.index(README_END) + len(README_END)
+    assert readme[start:end] == readme_block(res)
