@@ -10,6 +10,9 @@ start of period k = 0 .. K-1, and ``u[e, k, i]`` the voltage applied over period
 * IAE: :math:`\sum_k |e_i[k]|\,\tau` [deg s].
 * effort: RMS of u [V]; chattering: total variation of u per second,
   :math:`\frac{1}{K\tau}\sum_k |u_i[k+1] - u_i[k]|` [V/s].
+* over episodes: the mean with its 95 % confidence interval (Student t), the worst-case CVaR10
+  (mean of the worst 10 % of episodes, at least one), and the failure rate.
+* for step references: overshoot [%] and 2 % settling time [s] of every step, averaged.
 
 A failed episode (the env terminated it) keeps its trace up to the failure, then the error
 and the voltage are held at their last values to the full length K, so failing never looks
@@ -20,7 +23,17 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["effort_rms", "hold_after", "iae", "rms", "rms_score", "tv_rate"]
+__all__ = [
+    "ci95",
+    "cvar",
+    "effort_rms",
+    "hold_after",
+    "iae",
+    "rms",
+    "rms_score",
+    "step_response",
+    "tv_rate",
+]
 
 
 def _check(trace: np.ndarray, name: str) -> np.ndarray:
@@ -70,3 +83,67 @@ def tv_rate(u: np.ndarray, dt: float) -> np.ndarray:
     """Total variation of the voltage per second, per episode and joint [V/s], shape (E, J)."""
     v = _check(u, "u")
     return np.abs(np.diff(v, axis=1)).sum(axis=1) / (v.shape[1] * dt)
+
+
+def ci95(values: np.ndarray) -> float:
+    """Half-width of the 95 % confidence interval of the mean (Student t); NaN for one value."""
+    v = np.asarray(values, dtype=np.float64).ravel()
+    if v.size < 2:
+        return float("nan")
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size))
+
+
+def cvar(values: np.ndarray, fraction: float = 0.1) -> float:
+    """Mean of the worst (largest) ``fraction`` of ``values``, at least one value."""
+    v = np.sort(np.asarray(values, dtype=np.float64).ravel())[::-1]
+    if v.size == 0:
+        raise ValueError("cvar: no values")
+    if not 0 < fraction <= 1:
+        raise ValueError(f"fraction: expected a number in (0, 1], got {fraction}")
+    return float(v[: max(1, int(np.ceil(fraction * v.size)))].mean())
+
+
+def step_response(
+    theta: np.ndarray, theta_ref: np.ndarray, dt: float, band: float = 0.02, min_step: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Overshoot [%] and settling time [s] per episode and joint, averaged over the steps.
+
+    A step is a jump of the reference (at k = 0: the first reference) that leaves the arm at
+    least ``min_step`` deg from its new target. Measured from where the arm is at the jump,
+    its overshoot is the largest excursion past the target, in percent of the move, and its
+    settling time the time after which the angle stays within ``band`` (2 %) of the move
+    around the target, up to the next jump (a step that never settles counts its whole
+    duration). NaN where a joint has no step.
+
+    Args:
+        theta: true angles [deg], ``(E, K, J)``.
+        theta_ref: reference [deg], ``(E, K, J)`` (piecewise constant for step references).
+        dt: control period [s].
+        band: settling band as a fraction of the jump.
+        min_step: smallest jump counted [deg].
+    """
+    th, ref = _check(theta, "theta"), _check(theta_ref, "theta_ref")
+    if th.shape != ref.shape:
+        raise ValueError(f"theta and theta_ref must have one shape, got {th.shape} and {ref.shape}")
+    n_ep, n_k, n_j = th.shape
+    overshoot = np.full((n_ep, n_j), np.nan)
+    settle = np.full((n_ep, n_j), np.nan)
+    for e in range(n_ep):
+        for j in range(n_j):
+            r, x = ref[e, :, j], th[e, :, j]
+            jumps = np.flatnonzero(np.concatenate(([True], r[1:] != r[:-1])))
+            starts = jumps[np.abs(r[jumps] - x[jumps]) >= min_step]
+            if starts.size == 0:
+                continue
+            ends = np.append(jumps, n_k)[np.searchsorted(jumps, starts, side="right")]
+            os_, ts_ = [], []
+            for k0, k1 in zip(starts, ends, strict=True):
+                jump = r[k0] - x[k0]
+                past = (x[k0:k1] - r[k0]) * np.sign(jump)
+                os_.append(max(0.0, float(past.max())) / abs(jump) * 100.0)
+                outside = np.flatnonzero(np.abs(x[k0:k1] - r[k0]) > band * abs(jump))
+                ts_.append(0.0 if outside.size == 0 else (outside[-1] + 1) * dt)
+            overshoot[e, j], settle[e, j] = np.mean(os_), np.mean(ts_)
+    return overshoot, settle

@@ -69,3 +69,40 @@ def test_rollout_holds_a_failed_episode():
     assert k < r.error.shape[1]
     np.testing.assert_array_equal(r.error[0, k:], np.broadcast_to(r.error[0, k - 1], r.error[0, k:].shape))
     assert np.abs(r.error[0, k - 1]).max() > 700.0  # the failing state's error is what is held
+
+
+def test_ci95_and_cvar_by_hand():
+    v = np.array([1.0, 2.0, 3.0, 4.0])
+    # std (ddof 1) = sqrt(5/3); t(0.975, 3) = 3.182446305284263
+    assert metrics.ci95(v) == pytest.approx(3.182446305284263 * np.sqrt(5 / 3) / 2)
+    assert np.isnan(metrics.ci95(np.array([1.0])))
+    assert metrics.cvar(np.arange(1.0, 21.0)) == pytest.approx((20 + 19) / 2)  # worst 10 % of 20 = 2
+    assert metrics.cvar(np.array([5.0, 1.0])) == 5.0  # at least one value
+
+
+def test_step_response_by_hand():
+    dt = 0.1
+    # one joint: from 0, a step to 10 at k = 0 held 10 periods, then a step down to 0
+    ref = np.array([10.0] * 10 + [0.0] * 10)[None, :, None]
+    x = np.array([0, 5, 9, 11, 10.5, 10.1, 10.0, 10.0, 10.0, 10.0, 10, 4, 0.5, -1, 0, 0, 0, 0, 0, 0], float)
+    os_, ts = metrics.step_response(x[None, :, None], ref, dt)
+    # step 1 (from 0 to 10): overshoot 1/10 = 10 %, outside the 0.2 deg band until k = 4
+    # (10.5): settles at 0.5 s; step 2 (from 10 at k = 10 to 0): overshoot 1/10 = 10 %, last
+    # outside at k = 13 (-1): 4 periods in, settles at 0.4 s
+    assert os_[0, 0] == pytest.approx(10.0)
+    assert ts[0, 0] == pytest.approx((0.5 + 0.4) / 2)
+
+
+def test_step_response_is_nan_without_steps():
+    os_, ts = metrics.step_response(np.zeros((1, 5, 1)), np.zeros((1, 5, 1)), 0.1)
+    assert np.isnan(os_).all() and np.isnan(ts).all()
+
+
+def test_step_response_measures_from_where_the_arm_is():
+    """An arm that never moves does not 'overshoot' when the reference comes back toward it."""
+    ref = np.array([20.0] * 5 + [10.0] * 5)[None, :, None]
+    os_, _ = metrics.step_response(np.zeros((1, 10, 1)), ref, 0.1)
+    assert os_[0, 0] == 0.0
+    # a step to where the arm already is (within min_step) is not a step
+    os_, ts = metrics.step_response(np.full((1, 10, 1), 10.0), np.full((1, 10, 1), 10.5), 0.1)
+    assert np.isnan(os_).all() and np.isnan(ts).all()

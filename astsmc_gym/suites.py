@@ -1,0 +1,171 @@
+"""Test suites: fixed, seeded sets of episodes that every policy is scored on.
+
+A suite is a YAML or JSON file (data, not code)::
+
+    name: randomized-test         # label in the tables
+    scenario: randomized          # a preset name, a scenario file, or a mapping of fields
+    overrides: {duration: 10.0}   # optional: scenario fields changed for every episode
+    seeds: {start: 1000000, count: 100}   # or a list of seeds
+    episodes: 100                 # optional: use only the first N seeds
+
+The shipped suites (``paper-nominal``, ``paper-perturbed``, ``randomized-test``, ``ood``) live in
+``astsmc_gym/suites/``. Their seeds are **test seeds**: every seed at or above
+:data:`FIRST_TEST_SEED` is reserved for testing. Training draws its episodes from
+:data:`TRAIN_SEEDS` and validation from :data:`VALIDATION_SEEDS`, both below it, and
+:func:`check_training_seeds` refuses anything else.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from astsmc_gym.scenarios import Scenario, resolve_scenario
+
+__all__ = [
+    "FIRST_TEST_SEED",
+    "SUITES",
+    "TRAIN_SEEDS",
+    "VALIDATION_SEEDS",
+    "Suite",
+    "check_training_seeds",
+    "get_suite",
+    "load_suite",
+]
+
+SUITE_DIR = Path(__file__).with_name("suites")
+FIRST_TEST_SEED = 1_000_000  #: seeds from here on are reserved for the test suites
+TRAIN_SEEDS = range(0, 900_000)  #: seeds training episodes are drawn from
+VALIDATION_SEEDS = range(900_000, FIRST_TEST_SEED)  #: seeds of validation suites
+_KEYS = ("name", "scenario", "overrides", "seeds", "episodes")
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named, seeded set of episodes.
+
+    Attributes:
+        name: label in the tables.
+        scenario: the scenario the episodes are drawn from (overrides applied).
+        seeds: one seed per episode.
+
+    """
+
+    name: str
+    scenario: Scenario
+    seeds: tuple[int, ...] = field(default=())
+
+    @property
+    def episodes(self) -> int:
+        """Number of episodes."""
+        return len(self.seeds)
+
+    def head(self, episodes: int) -> Suite:
+        """The same suite with only its first ``episodes`` seeds."""
+        if episodes < 1:
+            raise ValueError(f"episodes: expected a positive number, got {episodes}")
+        return Suite(self.name, self.scenario, self.seeds[:episodes])
+
+
+def _seeds(value: Any, where: str) -> tuple[int, ...]:
+    if isinstance(value, Mapping):
+        unknown = sorted(set(map(str, value)) - {"start", "count"})
+        if unknown or not {"start", "count"} <= set(value):
+            raise ValueError(f"{where}: seeds: expected {{start: S, count: N}} or a list of seeds, got {dict(value)!r}")
+        start, count = value["start"], value["count"]
+        if not (isinstance(start, int) and isinstance(count, int)) or start < 0 or count < 1:
+            raise ValueError(f"{where}: seeds: start must be an integer >= 0 and count >= 1, got {dict(value)!r}")
+        return tuple(range(start, start + count))
+    if isinstance(value, Sequence) and not isinstance(value, str) and value:
+        if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value):
+            raise ValueError(f"{where}: seeds: every seed must be an integer >= 0, got {list(value)!r}")
+        if len(set(value)) != len(value):
+            raise ValueError(f"{where}: seeds: the list repeats a seed")
+        return tuple(int(s) for s in value)
+    raise ValueError(f"{where}: seeds: expected {{start: S, count: N}} or a non-empty list, got {value!r}")
+
+
+def suite_from_data(data: Mapping[str, Any], where: str = "suite") -> Suite:
+    """Build a suite from its written form (see the module docstring)."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where}: expected a mapping with keys {list(_KEYS)}, got {type(data).__name__}")
+    unknown = sorted(set(map(str, data)) - set(_KEYS))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; valid keys are {list(_KEYS)}")
+    for key in ("name", "scenario", "seeds"):
+        if key not in data:
+            raise ValueError(f"{where}: missing key {key!r}; a suite needs name, scenario and seeds")
+    if not isinstance(data["name"], str) or not data["name"]:
+        raise ValueError(f"{where}: name: expected a non-empty string, got {data['name']!r}")
+    try:
+        scenario = resolve_scenario(data["scenario"])
+        overrides = data.get("overrides") or {}
+        if not isinstance(overrides, Mapping):
+            raise ValueError(f"overrides: expected a mapping of scenario fields, got {overrides!r}")
+        if overrides:
+            scenario = scenario.override(**overrides)
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+    seeds = _seeds(data["seeds"], where)
+    if "episodes" in data:
+        n = data["episodes"]
+        if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= len(seeds):
+            raise ValueError(
+                f"{where}: episodes: expected an integer in [1, {len(seeds)}] (the seeds given), got {n!r}"
+            )
+        seeds = seeds[:n]
+    return Suite(name=data["name"], scenario=scenario, seeds=seeds)
+
+
+def load_suite(path: str | Path) -> Suite:
+    """Read a suite file (``.yaml``, ``.yml`` or ``.json``)."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ValueError(f"cannot read suite file {str(p)!r}: {e.strerror}") from None
+    try:
+        if p.suffix.lower() == ".json":
+            data = json.loads(text)
+        else:
+            import yaml
+
+            data = yaml.safe_load(text)
+    except Exception as e:  # yaml.YAMLError / json.JSONDecodeError
+        raise ValueError(f"suite file {str(p)!r} is not valid {p.suffix.lstrip('.').upper() or 'YAML'}: {e}") from None
+    return suite_from_data(data, where=f"suite file {str(p)!r}")
+
+
+#: the shipped suites by name, in the leaderboard's order
+SUITES: dict[str, Path] = {
+    name: SUITE_DIR / f"{name}.yaml" for name in ("paper-nominal", "paper-perturbed", "randomized-test", "ood")
+}
+
+
+def get_suite(name_or_path: str | Path) -> Suite:
+    """A shipped suite by name, or a suite file by path; an unknown name lists the valid ones."""
+    if isinstance(name_or_path, str) and name_or_path in SUITES:
+        return load_suite(SUITES[name_or_path])
+    p = Path(name_or_path)
+    if p.suffix.lower() in (".yaml", ".yml", ".json"):
+        return load_suite(p)
+    raise ValueError(f"unknown suite {str(name_or_path)!r}; valid suites are {list(SUITES)} (or a YAML/JSON path)")
+
+
+def check_training_seeds(seeds: Sequence[int] | range, what: str = "training seeds") -> None:
+    """Refuse seeds that a test suite may use (any seed >= :data:`FIRST_TEST_SEED`).
+
+    Raises:
+        ValueError: naming the first offending seed.
+
+    """
+    if isinstance(seeds, range):  # its largest seed is at one end
+        top = max(seeds[0], seeds[-1]) if len(seeds) else -1
+        offending = top if top >= FIRST_TEST_SEED else None
+    else:
+        offending = next((s for s in seeds if s >= FIRST_TEST_SEED), None)
+    if offending is not None:
+        raise ValueError(f"{what}: seed {offending} is a test seed (>= {FIRST_TEST_SEED}); train and validate below it")

@@ -1,0 +1,5 @@
+# 100 episodes of the randomized scenario. These seeds are test seeds: never train or
+# validate on them (astsmc_gym.suites.check_training_seeds enforces it).
+name: randomized-test
+scenario: randomized
+seeds: {start: 1000000, count: 100}

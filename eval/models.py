@@ -1,0 +1,131 @@
+"""Loading trained stable-baselines3 models as data, without running code from the file.
+
+A stable-baselines3 ``.zip`` holds ``policy.pth`` (the weights, a torch file) and ``data``
+(JSON). Some JSON entries (the spaces, the policy class, schedules) are cloudpickled objects,
+and unpickling runs whatever code the file's author put there. :func:`load_sb3_policy` never
+unpickles them: it reads the JSON as text, rebuilds the spaces from their plain fields, names
+the policy class from the algorithm, replaces every other pickled entry by a harmless
+placeholder (SB3's documented ``custom_objects`` safeguard), and SB3 then reads the weights
+with ``torch.load(weights_only=True)``, which refuses anything but tensors.
+
+What remains of the risk: a malicious file can still hold wrong weights (a policy that acts
+badly), and a bug in torch's or zipfile's readers could be exploited; load untrusted models
+in a sandbox all the same.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ALGORITHMS", "load_sb3_policy"]
+
+ALGORITHMS = ("sac", "td3", "ppo", "a2c", "ddpg")
+
+
+def _algorithm_class(name: str) -> Any:
+    import stable_baselines3 as sb3
+
+    return getattr(sb3, name.upper())
+
+
+def _space_from_json(entry: dict[str, Any], key: str, where: str) -> Any:
+    """A Box space rebuilt from the plain fields SB3 writes beside the pickled one."""
+    from gymnasium import spaces
+
+    try:
+        shape = tuple(json.loads(str(entry["_shape"]).replace("(", "[").replace(",)", "]").replace(")", "]")))
+        dtype = np.dtype(str(entry["dtype"]))
+
+        def arr(text: str) -> np.ndarray:
+            values = np.array(str(text).replace("[", " ").replace("]", " ").split(), dtype=np.float64)
+            return values.reshape(shape) if values.size == int(np.prod(shape)) else np.full(shape, values[0])
+
+        low, high = arr(entry["low"]), arr(entry["high"])
+    except (KeyError, ValueError, TypeError) as e:
+        msg = f"{where}: cannot rebuild {key} from the file's data ({e}); only Box spaces are supported"
+        raise ValueError(msg) from None
+    return spaces.Box(low.astype(dtype), high.astype(dtype), shape, dtype)
+
+
+def load_sb3_policy(path: str | Path, algo: str | None = None) -> Any:
+    """Load a stable-baselines3 model for prediction, without unpickling anything.
+
+    Args:
+        path: the model's ``.zip``.
+        algo: ``sac``, ``td3``, ``ppo``, ...; read from the file when omitted.
+
+    Raises:
+        ValueError: one line, when the file is missing, not a zip, truncated or corrupt, not an
+            SB3 model, of an unknown algorithm, or fails to load.
+    """
+    p = Path(path)
+    where = f"model file {str(p)!r}"
+    if not p.is_file():
+        raise ValueError(f"{where}: no such file")
+    if not zipfile.is_zipfile(p):
+        raise ValueError(f"{where}: not a stable-baselines3 model (not a zip archive, or truncated)")
+    try:
+        with zipfile.ZipFile(p) as z:
+            names = set(z.namelist())
+            if "data" not in names or "policy.pth" not in names:
+                raise ValueError(f"{where}: not a stable-baselines3 model (no 'data' and 'policy.pth' inside)")
+            bad = z.testzip()
+            if bad is not None:
+                raise ValueError(f"{where}: corrupt entry {bad!r}")
+            data = json.loads(z.read("data").decode())
+    except (zipfile.BadZipFile, OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{where}: corrupt ({e})") from None
+    if algo is None:
+        module = str(data.get("policy_class", {}).get("__module__", ""))
+        algo = next((a for a in ALGORITHMS if f".{a}." in module), None)
+        if algo is None and module.endswith("common.policies"):  # actor-critic: PPO or A2C
+            algo = "ppo" if "clip_range" in data else "a2c"
+        if algo is None:
+            msg = f"{where}: cannot tell the algorithm; give it as sb3:PATH.zip:ALGO, one of {list(ALGORITHMS)}"
+            raise ValueError(msg)
+    algo = algo.lower()
+    if algo not in ALGORITHMS:
+        raise ValueError(f"{where}: unknown algorithm {algo!r}; valid algorithms are {list(ALGORITHMS)}")
+    cls = _algorithm_class(algo)
+    custom: dict[str, Any] = {}
+    for key, entry in data.items():
+        if not (isinstance(entry, dict) and ":serialized:" in entry):
+            continue
+        if key in ("observation_space", "action_space"):
+            custom[key] = _space_from_json(entry, key, where)
+        else:
+            custom[key] = _placeholder(key, cls)
+    try:
+        return cls.load(p, custom_objects=custom, device="cpu")
+    except Exception as e:  # a failed load is one line, whatever the library raised
+        raise ValueError(f"{where}: cannot load it as {algo.upper()} ({type(e).__name__}: {e})") from None
+
+
+def _constant(*_: Any) -> float:
+    """Placeholder for a pickled schedule: never used for prediction."""
+    return 0.0
+
+
+def _placeholder(key: str, cls: Any) -> Any:
+    """A harmless stand-in for a pickled entry of SB3's data (what prediction needs of it)."""
+    from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
+    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+
+    if key == "policy_class":
+        return cls.policy_aliases["MlpPolicy"]
+    if key == "policy_kwargs":
+        return {}
+    if key == "replay_buffer_class":
+        return ReplayBuffer
+    if key == "rollout_buffer_class":
+        return RolloutBuffer
+    if key == "train_freq":
+        return TrainFreq(1, TrainFrequencyUnit.STEP)
+    if key.startswith("_last") or key.endswith("_buffer") or key == "action_noise":
+        return None
+    return _constant  # schedules (learning rate, clip range, ...)

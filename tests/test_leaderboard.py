@@ -1,0 +1,171 @@
+"""The leaderboard: rows, ranking, outputs, the committed LEADERBOARD.md, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from astsmc_gym.suites import FIRST_TEST_SEED, SUITES, TRAIN_SEEDS, VALIDATION_SEEDS, check_training_seeds, get_suite
+from eval import leaderboard
+from eval.io import write_with
+
+ROOT = Path(__file__).resolve().parents[1]
+REQUIRED = {
+    "policy",
+    "suite",
+    "episodes",
+    "rms_mean_deg",
+    "rms_ci95_deg",
+    "rms_per_joint_deg",
+    "rms_cvar10_deg",
+    "failure_rate",
+    "tv_u",
+    "effort_rms_v",
+}
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lb")
+    rows = leaderboard.run(
+        ["zero", "astsmc", "pid"], ["paper-nominal", "randomized-test"], episodes=3, show_progress=False
+    )
+    leaderboard.write_outputs(rows, out, "astsmc-leaderboard --episodes 3")
+    return out, rows
+
+
+def test_rows_have_the_documented_fields_and_are_ranked(small):
+    _, rows = small
+    assert len(rows) == 6
+    for r in rows:
+        assert REQUIRED <= set(r)
+        assert len(r["rms_per_joint_deg"]) == 3 and r["rms_cvar10_deg"] >= r["rms_mean_deg"] - 1e-12
+    for suite in ("paper-nominal", "randomized-test"):
+        group = [r for r in rows if r["suite"] == suite]
+        assert [r["rms_mean_deg"] for r in group] == sorted(r["rms_mean_deg"] for r in group)
+    zero = next(r for r in rows if r["policy"] == "zero" and r["suite"] == "paper-nominal")
+    assert zero["rms_mean_deg"] == 10.0 and zero["tv_u"] == 0.0 and zero["rms_ci95_deg"] is None
+    rnd = [r for r in rows if r["suite"] == "randomized-test"]
+    assert all(r["episodes"] == 3 and r["rms_ci95_deg"] > 0 for r in rnd)
+
+
+def test_outputs_are_written_and_agree(small):
+    out, rows = small
+    data = json.loads((out / "leaderboard.json").read_text())
+    assert data == json.loads(json.dumps(rows))
+    csv_lines = (out / "leaderboard.csv").read_text().splitlines()
+    assert csv_lines[0].startswith("policy,suite,episodes,rms_mean_deg") and len(csv_lines) == 7
+    md = (out / "leaderboard.md").read_text()
+    assert md.startswith("# Leaderboard") and "astsmc-leaderboard --episodes 3" in md
+    assert (out / "leaderboard.png").read_bytes()[:4] == b"\x89PNG"
+    assert not list(out.glob(".*"))
+
+
+def table_rows(md: str) -> list[str]:
+    return [line for line in md.splitlines() if line.startswith("## ") or line.startswith("| ")]
+
+
+def test_committed_leaderboard_is_reproduced_exactly_from_its_seeds():
+    committed = (ROOT / "LEADERBOARD.md").read_text()
+    rows = leaderboard.run(leaderboard.DEFAULT_POLICIES, list(SUITES), show_progress=False)
+    fresh = leaderboard.to_markdown(rows, "")
+    assert table_rows(fresh) == table_rows(committed)
+
+
+def test_suite_seeds_are_test_seeds_and_training_ranges_are_disjoint_from_them():
+    for name in SUITES:
+        assert min(get_suite(name).seeds) >= FIRST_TEST_SEED
+    assert TRAIN_SEEDS.stop <= VALIDATION_SEEDS.start and VALIDATION_SEEDS.stop <= FIRST_TEST_SEED
+    check_training_seeds(TRAIN_SEEDS)
+    check_training_seeds(VALIDATION_SEEDS, "validation seeds")
+    with pytest.raises(ValueError, match="1000005 is a test seed"):
+        check_training_seeds([3, 1_000_005])
+    with pytest.raises(ValueError, match="test seed"):
+        check_training_seeds(range(999_000, 1_000_001))
+
+
+def test_module_attribute_policies_and_suite_files(tmp_path):
+    suite = tmp_path / "mine.yaml"
+    suite.write_text("name: mine\nscenario: paper-nominal\noverrides: {duration: 0.5}\nseeds: [7]\n")
+    rows = leaderboard.run(["baselines.smc:ASTSMC", "astsmc"], [str(suite)], show_progress=False)
+    assert rows[0]["rms_mean_deg"] == rows[1]["rms_mean_deg"]  # the same controller, two specs
+    assert {r["policy"] for r in rows} == {"baselines.smc:ASTSMC", "astsmc"}
+
+
+def test_sb3_model_by_path(tmp_path):
+    sb3 = pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+
+    import astsmc_gym  # noqa: F401
+
+    env = gym.make("ThreeDofArm-v0", max_episode_steps=50)
+    model = sb3.SAC("MlpPolicy", env, learning_starts=10, policy_kwargs={"net_arch": [8]}, verbose=0, seed=0)
+    model.learn(30)
+    path = tmp_path / "tiny.zip"
+    model.save(path)
+    suite = tmp_path / "short.yaml"
+    suite.write_text("name: short\nscenario: paper-nominal\noverrides: {duration: 0.2}\nseeds: [3000000]\n")
+    rows = leaderboard.run([f"sb3:{path}"], [str(suite)], show_progress=False)
+    assert rows[0]["policy"] == "tiny" and np.isfinite(rows[0]["rms_mean_deg"])
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--policies", "nope"], "unknown policy 'nope'; valid policies are ['stsmc', 'astsmc'"),
+        (["--suites", "nope"], "unknown suite 'nope'; valid suites are ['paper-nominal'"),
+        (["--policies", "sb3:/no/such/model.zip"], "no such file"),
+        (["--policies", "no_such_module:thing"], "cannot import it"),
+        (["--episodes", "0"], "--episodes"),
+    ],
+)
+def test_bad_arguments_give_one_line_and_status_2(argv, message, tmp_path, capsys):
+    status = leaderboard.main([*argv, "--out", str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1 and message in err
+    assert not (tmp_path / "out").exists()  # nothing written
+
+
+@pytest.mark.parametrize("content", [b"not a zip at all", b"PK\x03\x04truncated"])
+def test_non_model_and_truncated_files_give_one_line(content, tmp_path, capsys):
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(content)
+    status = leaderboard.main(["--policies", f"sb3:{bad}", "--out", str(tmp_path / "o"), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1 and "not a stable-baselines3 model" in err
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name: x\nscenario: randomized\nseeds: [1]\nbogus: 1\n", "unknown key(s) ['bogus']"),
+        ("name: x\nscenario: randomized\nseeds: {start: -1, count: 3}\n", "seeds: start"),
+        ("name: x\nscenario: randomized\nseeds: [1, 2]\nepisodes: 5\n", "episodes"),
+        ("name: x\nscenario: randomized\nseeds: [1]\noverrides: {b: 5}\n", "b [1/s]"),
+        ("name: x\nseeds: [1]\n", "missing key 'scenario'"),
+        ("name: x\nscenario: nope\nseeds: [1]\n", "valid scenarios are"),
+    ],
+)
+def test_bad_suite_files_are_rejected_naming_the_key(text, message, tmp_path, capsys):
+    path = tmp_path / "bad-suite.yaml"
+    path.write_text(text)
+    status = leaderboard.main(["--suites", str(path), "--out", str(tmp_path / "o"), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and message in err and "bad-suite.yaml" in err
+
+
+def test_an_interrupted_write_leaves_no_half_written_output(tmp_path):
+    target = tmp_path / "leaderboard.json"
+    target.write_text("previous complete result\n")
+
+    def interrupted(tmp: str) -> None:
+        Path(tmp).write_text('{"half": ')
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        write_with(target, interrupted)
+    assert target.read_text() == "previous complete result\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["leaderboard.json"]
