@@ -22,7 +22,6 @@ ood            |b| ~ U[1.2, 1.6] |b_pert| or U[0.5, 0.8] |b_nom| (equal odds, pe
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -31,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from astsmc_gym.datafiles import read_data_file
 from astsmc_gym.params import B_NOMINAL, B_PERTURBED, ENVELOPE_DEG, A, C
 from astsmc_gym.params_dist import Param
 from astsmc_gym.plant import PlantParams
@@ -234,21 +234,7 @@ def get_scenario(name: str) -> Scenario:
 def load_scenario(path: str | Path) -> Scenario:
     """Read a scenario from a ``.yaml``/``.yml``/``.json`` file (fields as keys, optional ``base``)."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as e:
-        raise ValueError(f"cannot read scenario file {str(p)!r}: {e.strerror}") from None
-    try:
-        if p.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            import yaml
-
-            data = yaml.safe_load(text)
-    except Exception as e:  # yaml.YAMLError / json.JSONDecodeError
-        raise ValueError(
-            f"scenario file {str(p)!r} is not valid {p.suffix.lstrip('.').upper() or 'YAML'}: {e}"
-        ) from None
+    data = read_data_file(p, "scenario")
     if not isinstance(data, Mapping):
         raise ValueError(f"scenario file {str(p)!r}: expected a mapping of scenario fields, got {type(data).__name__}")
     if "name" not in data:

@@ -17,12 +17,12 @@ The shipped suites (``paper-nominal``, ``paper-perturbed``, ``randomized-test``,
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from astsmc_gym.datafiles import read_data_file
 from astsmc_gym.scenarios import Scenario, resolve_scenario
 
 __all__ = [
@@ -123,19 +123,7 @@ def suite_from_data(data: Mapping[str, Any], where: str = "suite") -> Suite:
 def load_suite(path: str | Path) -> Suite:
     """Read a suite file (``.yaml``, ``.yml`` or ``.json``)."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as e:
-        raise ValueError(f"cannot read suite file {str(p)!r}: {e.strerror}") from None
-    try:
-        if p.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            import yaml
-
-            data = yaml.safe_load(text)
-    except Exception as e:  # yaml.YAMLError / json.JSONDecodeError
-        raise ValueError(f"suite file {str(p)!r} is not valid {p.suffix.lstrip('.').upper() or 'YAML'}: {e}") from None
+    data = read_data_file(p, "suite")
     return suite_from_data(data, where=f"suite file {str(p)!r}")
 
 

@@ -220,7 +220,13 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, command: str, root_md: 
     md = to_markdown(rows, command)
     write_json_atomic(out / "leaderboard.json", rows)
     write_atomic(out / "leaderboard.csv", to_csv(rows))
-    plot(rows, out / "leaderboard.png")
+    try:
+        plot(rows, out / "leaderboard.png")
+    except ImportError:
+        print(
+            'astsmc-leaderboard: no leaderboard.png: matplotlib is missing (pip install "astsmc-gym[plot]")',
+            file=sys.stderr,
+        )
     write_atomic(out / "leaderboard.md", md + "\n")
     if root_md is not None:
         write_atomic(root_md, md + "\n")
