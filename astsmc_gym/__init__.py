@@ -25,6 +25,7 @@ __all__ = [
     "DT",
     "ENV_ID",
     "PRESETS",
+    "RESIDUAL_ENV_ID",
     "U_MAX",
     "A",
     "C",
@@ -40,10 +41,20 @@ __version__ = "0.1.0"
 ENV_ID = "ThreeDofArm-v0"
 MAX_EPISODE_STEPS = 10_000  #: 10 s at the default 1 kHz
 
+RESIDUAL_ENV_ID = "ThreeDofArmResidual-v0"
+RESIDUAL_MAX_EPISODE_STEPS = 1_000  #: decisions of 10 ms in 10 s
+
 if ENV_ID not in registry:
     register(
         id=ENV_ID,
         entry_point="astsmc_gym.env:ThreeDofArmEnv",
         vector_entry_point="astsmc_gym.vector_env:ThreeDofArmVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
+    )
+if RESIDUAL_ENV_ID not in registry:
+    register(
+        id=RESIDUAL_ENV_ID,
+        entry_point="astsmc_gym.residual_env:ThreeDofArmResidualEnv",
+        vector_entry_point="astsmc_gym.residual_env:ThreeDofArmResidualVectorEnv",
+        max_episode_steps=RESIDUAL_MAX_EPISODE_STEPS,
     )

@@ -93,6 +93,7 @@ class StepResult(NamedTuple):
     error: np.ndarray
     u: np.ndarray
     f: np.ndarray
+    extra: dict[str, np.ndarray] | None = None
 
 
 class ArmBatch:

@@ -142,12 +142,22 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
-        self.action_space = spaces.Box(-self.u_max, self.u_max, (N_JOINTS,), np.float32)
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32)
-        self._batch = ArmBatch(1, self.dt, self.u_max, self.obs_noise)
+        self.action_space, self.observation_space = self._spaces()
+        self._batch = self._make_batch(1)
         self._b = np.zeros(N_JOINTS)
         self._renderer: Any = None
         self._episode_scenario = self.scenario
+
+    def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
+        """Action and observation space of one episode (a derived env may change them)."""
+        return (
+            spaces.Box(-self.u_max, self.u_max, (N_JOINTS,), np.float32),
+            spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32),
+        )
+
+    def _make_batch(self, n: int) -> ArmBatch:
+        """The batch that simulates the episodes (a derived env may run another)."""
+        return ArmBatch(n, self.dt, self.u_max, self.obs_noise)
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -181,6 +191,8 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
             "b": self._b.copy(),
             "failure": failed,
         }
+        if res.extra:
+            info.update({k: v[0] for k, v in res.extra.items()})
         if self.render_mode == "human":
             self.render()
         return res.obs[0], float(res.reward[0]), failed, bool(res.truncated[0]), info

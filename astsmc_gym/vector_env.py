@@ -66,18 +66,32 @@ class ThreeDofArmVectorEnv(VectorEnv):
         self.obs_noise = parse_noise(obs_noise)
         self.max_episode_steps = max_episode_steps
         self.render_mode = render_mode
-        self.single_action_space = spaces.Box(-self.u_max, self.u_max, (N_JOINTS,), np.float32)
+        self.single_action_space, self.single_observation_space = self._spaces()
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self._batch = ArmBatch(self.num_envs, self.dt, self.u_max, self.obs_noise)
+        self._batch = self._make_batch(self.num_envs)
         self._rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._b = np.zeros((self.num_envs, N_JOINTS))
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
         self._mask = np.ones(self.num_envs, dtype=bool)
         self._started = False
-        self._last_obs = np.zeros((self.num_envs, OBS_SIZE), dtype=np.float32)
+        self._last_obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=np.float32)
         self._renderer: Any = None
+
+    def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
+        """Action and observation space of one sub-env (a derived env may change them)."""
+        return (
+            spaces.Box(-self.u_max, self.u_max, (N_JOINTS,), np.float32),
+            spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32),
+        )
+
+    def _max_periods(self) -> int | None:
+        """``max_episode_steps`` in control periods (a derived env's steps may be longer)."""
+        return self.max_episode_steps
+
+    def _make_batch(self, n: int) -> ArmBatch:
+        """The batch that simulates the sub-envs (a derived env may run another)."""
+        return ArmBatch(n, self.dt, self.u_max, self.obs_noise)
 
     # ------------------------------------------------------------------ seeding and resets
     def _seed(self, seed: int | Sequence[int | None] | None) -> None:
@@ -101,7 +115,8 @@ class ThreeDofArmVectorEnv(VectorEnv):
             episodes.append(scenario.sample(rng, self.dt))
             noise_seeds.append(int(rng.integers(2**63)))
         steps = round(scenario.duration / self.dt)
-        limit = steps if self.max_episode_steps is None else min(steps, self.max_episode_steps)
+        cap = self._max_periods()
+        limit = steps if cap is None else min(steps, cap)
         obs, f = self._batch.load(rows, episodes, noise_seeds, [limit] * len(rows))
         b = self._b.copy()  # a new read-only array: infos handed out earlier never change
         b[rows] = np.concatenate([e.plant.b for e in episodes])
@@ -147,8 +162,11 @@ class ThreeDofArmVectorEnv(VectorEnv):
         obs, reward, terminated, truncated = res.obs, res.reward, res.failed, res.truncated
         self._time = res.time
         error, u, f = res.error, res.u, res.f
+        extra = res.extra or {}
         if self._prev_done.any():
             rows = np.flatnonzero(self._prev_done)
+            for v in extra.values():  # the discarded step of a row that is starting over
+                v[rows] = 0.0
             obs_rows, f_rows = self._reset_rows(rows, None)
             obs[rows] = obs_rows
             self._time[rows] = 0.0
@@ -160,7 +178,10 @@ class ThreeDofArmVectorEnv(VectorEnv):
             f[rows] = f_rows
         self._prev_done = terminated | truncated
         self._last_obs = obs
-        return obs, reward, terminated, truncated, self._info(error, u, f, terminated)
+        info = self._info(error, u, f, terminated)
+        for k, v in extra.items():
+            info[k], info[f"_{k}"] = v, self._mask
+        return obs, reward, terminated, truncated, info
 
     def _info(self, error: np.ndarray, u: np.ndarray, f: np.ndarray, failure: np.ndarray) -> dict[str, Any]:
         m = self._mask

@@ -1,0 +1,239 @@
+"""A learned residual on top of ASTSMC: the agent's observation, the batch that runs ASTSMC
+inside every control period, and the policy that puts a trained agent on the base env.
+
+The agent decides every ``decision_period`` control periods (default 10, i.e. 10 ms at 1 kHz);
+its action a in [-1, 1]^3 adds ``a * residual_limit`` volts to ASTSMC's command before the
+actuator saturates. With ``base=False`` the controller is switched off and the agent's
+voltage is the whole command (the pure-RL comparison).
+
+Agent observation (33 entries, float32, each scaled to order one and clipped to [-10, 10]):
+
+=====  ==========================================  ==============  ==========
+Num    entry (per joint i = 1..3)                  unit            divided by
+=====  ==========================================  ==============  ==========
+0-2    tracking error e = theta_ref - theta        deg             10
+3-5    error rate e_d = theta_ref_d - theta_d      deg/s           100
+6-8    reference theta_ref                         deg             45
+9-11   reference rate theta_ref_d                  deg/s           100
+12-14  reference acceleration theta_ref_dd         deg/s^2         1000
+15-17  joint rate theta_d                          deg/s           100
+18-20  ASTSMC's sliding variable s = e_d + n e     deg/s           100
+21-23  ASTSMC's integral term z                    deg/s^2         1000
+24-26  ASTSMC's estimate b_hat                     1/s             300
+27-29  ASTSMC's last command u (unsaturated)       V               10
+30-32  the agent's previous action                 -               1
+=====  ==========================================  ==============  ==========
+
+Reward per decision: the base env's reward summed over its periods and divided by their
+number, -mean_{k,i} (e_i[k] / 10 deg)^2 (the shared RMS metric's square, up to scale), minus
+``rate_penalty * mean_i (a_i - a_prev,i)^2``. A failure adds the error's penalty held for the
+rest of the episode, as the metric counts it, so failing never pays.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from astsmc_gym.core import ArmBatch, StepResult
+from astsmc_gym.params import N_JOINTS, U_MAX
+from baselines.base import BatchedPolicy, split_observation
+from baselines.smc import ASTSMC
+
+__all__ = [
+    "DECISION_PERIOD",
+    "RESIDUAL_LIMIT",
+    "RESIDUAL_OBS_SIZE",
+    "ResidualAgentPolicy",
+    "ResidualBatch",
+    "residual_features",
+]
+
+DECISION_PERIOD = 10  #: control periods per agent decision
+RESIDUAL_LIMIT = 3.0  #: volts of a full-scale residual action [V]
+RESIDUAL_OBS_SIZE = 33
+FEATURE_CLIP = 10.0
+_SCALES = np.repeat([10.0, 100.0, 45.0, 100.0, 1000.0, 100.0, 100.0, 1000.0, 300.0, 10.0, 1.0], N_JOINTS)
+
+
+def residual_features(
+    obs: np.ndarray, z: np.ndarray, b_hat: np.ndarray, u_prev: np.ndarray, a_prev: np.ndarray, slope: np.ndarray
+) -> np.ndarray:
+    """The agent's observation (table in the module docstring) from the base env's observation
+    ``(n, 15)`` and ASTSMC's state, last command and the previous action, each ``(n, 3)``.
+    """
+    o = split_observation(obs)
+    e, e_d = o.theta_ref - o.theta, o.theta_ref_d - o.theta_d
+    parts = [e, e_d, o.theta_ref, o.theta_ref_d, o.theta_ref_dd, o.theta_d, e_d + slope * e, z, b_hat, u_prev, a_prev]
+    raw = np.concatenate(parts, axis=1)
+    return np.clip(raw / _SCALES, -FEATURE_CLIP, FEATURE_CLIP).astype(np.float32)
+
+
+class ResidualBatch:
+    """``n`` episodes of the arm with ASTSMC inside and an agent deciding every
+    ``decision_period`` periods; the same interface as :class:`~astsmc_gym.core.ArmBatch`.
+
+    Args:
+        n, dt, u_max, obs_noise: as for :class:`ArmBatch`.
+        decision_period: control periods per decision.
+        residual_limit: volts of a full-scale action [V].
+        base: run ASTSMC (Table 1's gains) inside; False switches it off.
+        rate_penalty: weight of the penalty on the action's change per decision.
+    """
+
+    def __init__(
+        self, n: int, dt: float, u_max: float, obs_noise: tuple[float, float], decision_period: int = DECISION_PERIOD,
+        residual_limit: float = RESIDUAL_LIMIT, base: bool = True, rate_penalty: float = 0.0,
+    ) -> None:
+        self.arm = ArmBatch(n, dt, u_max, obs_noise)
+        self.n, self.dt, self.u_max = n, self.arm.dt, self.arm.u_max
+        self.period, self.limit_v, self.rate_penalty = decision_period, residual_limit, rate_penalty
+        self.controller = ASTSMC(dt=dt) if base else None
+        self._slope = ASTSMC().slope
+        self._obs = np.zeros((n, 15), dtype=np.float32)
+        z0, b0 = ASTSMC(dt=dt).initial_state(n)
+        self._state = (z0, b0)
+        self._u_prev = np.zeros((n, N_JOINTS))
+        self._a_prev = np.zeros((n, N_JOINTS))
+
+    # the parts of ArmBatch's interface the envs use
+    @property
+    def theta(self) -> np.ndarray:
+        """Joint angles [deg], ``(n, 3)``."""
+        return self.arm.theta
+
+    @property
+    def ref_buf(self) -> np.ndarray:
+        """Reference (angle, rate, acceleration), ``(n, 9)``."""
+        return self.arm.ref_buf
+
+    @property
+    def now(self) -> int:
+        """Global control-period counter."""
+        return self.arm.now
+
+    @property
+    def origin(self) -> np.ndarray:
+        """Global period of each episode's start."""
+        return self.arm.origin
+
+    def error(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """Tracking error from the true state [deg]."""
+        return self.arm.error(rows)
+
+    def true_state(self) -> np.ndarray:
+        """(theta [deg], theta_d [deg/s]) per episode, ``(n, 2, 3)``."""
+        return self.arm.true_state()
+
+    def steps_done(self) -> np.ndarray:
+        """Control periods elapsed in each episode."""
+        return self.arm.steps_done()
+
+    def features(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """The agent's observation of ``rows``."""
+        z, b_hat = self._state
+        return residual_features(self._obs[rows], z[rows], b_hat[rows], self._u_prev[rows], self._a_prev[rows],
+                                 self._slope)
+
+    def load(self, rows: np.ndarray, episodes: list[Any], noise_seeds: list[int], limits: list[int]) -> Any:
+        """Start episodes (see :meth:`ArmBatch.load`); returns (agent observation, f) of ``rows``."""
+        if any(lim % self.period for lim in limits):
+            raise ValueError(f"decision_period: {self.period} periods must divide the episode's {limits[0]} periods")
+        obs, f = self.arm.load(rows, episodes, noise_seeds, limits)
+        self._obs[rows] = obs
+        fresh_z, fresh_b = ASTSMC(dt=self.dt).initial_state(len(rows))
+        self._state[0][rows], self._state[1][rows] = fresh_z, fresh_b
+        self._u_prev[rows] = 0.0
+        self._a_prev[rows] = 0.0
+        return self.features(rows), f
+
+    def step(self, action: np.ndarray) -> StepResult:
+        """One decision: ``decision_period`` control periods with the residual held.
+
+        ``action`` is the agent's, ``(n, 3)``, finite; values beyond [-1, 1] are clipped.
+        """
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        residual = a * self.limit_v
+        n, p = self.n, self.period
+        reward = np.zeros(n)
+        alive = np.ones(n, dtype=bool)
+        failed = np.zeros(n, dtype=bool)
+        error_trace = np.empty((n, p, N_JOINTS))
+        u_trace = np.empty((n, p, N_JOINTS))
+        obs, state, u_base = self._obs, self._state, self._u_prev
+        res = None
+        for k in range(p):
+            error_trace[:, k] = self.arm.error()
+            if self.controller is not None:
+                act, state = self.controller.predict(obs, state=state)
+                u_base = act.astype(np.float64)
+            else:
+                u_base = np.zeros((n, N_JOINTS))
+            # the command as a policy of the base env sends it: float32 (so the two agree bit for bit)
+            res = self.arm.step((u_base + residual).astype(np.float32))
+            u_trace[:, k] = res.u
+            obs = res.obs
+            reward += np.where(alive, res.reward, 0.0)
+            newly = res.failed & alive
+            if newly.any():  # the error's penalty held for the rest of the episode, as the metric holds it
+                remaining = (self.arm.limit - self.arm.steps_done()).clip(0)
+                reward += np.where(newly, res.reward * remaining, 0.0)
+                failed |= newly
+                alive &= ~newly
+        self._obs, self._state, self._u_prev = obs, state, u_base
+        change = a - self._a_prev
+        self._a_prev = a
+        reward = reward / p - self.rate_penalty * np.mean(change * change, axis=1)
+        extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
+        return StepResult(self.features(), reward, failed, res.truncated & ~failed, res.time, res.error, res.u, res.f,
+                          extra)
+
+
+class ResidualAgentPolicy(BatchedPolicy):
+    """A trained residual agent as a policy of the base env ``ThreeDofArm-v0``.
+
+    It runs the same ASTSMC, builds the agent's observation with :func:`residual_features`
+    every ``decision_period`` periods of each episode, holds the agent's action in between,
+    and adds ``a * residual_limit`` volts: on the base env it acts exactly as the agent did in
+    ``ThreeDofArmResidual-v0``. ``agent`` is anything with SB3's ``predict`` (a trained model).
+    """
+
+    name = "residual"
+
+    def __init__(
+        self, agent: Any, decision_period: int = DECISION_PERIOD, residual_limit: float = RESIDUAL_LIMIT,
+        base: bool = True, dt: float = 1e-3,
+    ) -> None:
+        super().__init__(dt=dt)
+        self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
+        self.controller = ASTSMC(dt=dt) if base else None
+        self._slope = ASTSMC().slope
+
+    def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
+        """ASTSMC's (z, b_hat), the last command, the held action and the period counter."""
+        z, b_hat = ASTSMC(dt=self.dt).initial_state(n)
+        return z, b_hat, np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS))
+
+    def control(self, obs: Any, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """One control period (see the class docstring)."""
+        z, b_hat, u_prev, a_held, count = state
+        raw = np.concatenate(obs, axis=1)  # back to the (n, 15) layout
+        decide = count[:, 0] % self.period == 0
+        a_held = a_held.copy()
+        if decide.any():
+            feats = residual_features(raw[decide], z[decide], b_hat[decide], u_prev[decide], a_held[decide],
+                                      self._slope)
+            a, _ = self.agent.predict(feats, deterministic=True)
+            a_held[decide] = np.clip(np.asarray(a, dtype=np.float64).reshape(-1, N_JOINTS), -1.0, 1.0)
+        if self.controller is not None:
+            act, (z, b_hat) = self.controller.predict(raw.astype(np.float32), state=(z, b_hat))
+            u_base = act.astype(np.float64)
+        else:
+            u_base = np.zeros_like(a_held)
+        u = u_base + a_held * self.limit_v
+        self.last = {"u": u, "u_base": u_base, "residual": a_held * self.limit_v}
+        return u, (z, b_hat, u_base, a_held, count + 1)
+
+
+U_MAX_DEFAULT = U_MAX

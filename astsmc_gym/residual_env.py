@@ -1,0 +1,114 @@
+"""``ThreeDofArmResidual-v0``: the agent adds a residual voltage to ASTSMC's command.
+
+See :mod:`astsmc_gym.residual` for the observation (33 entries), the reward and the
+decision period. ``gymnasium.make("ThreeDofArmResidual-v0")`` gives the scalar env
+(1000 decisions of 10 ms per 10 s episode), ``gymnasium.make_vec`` the native vector env.
+Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise``) and:
+
+* ``decision_period``: control periods per decision (default 10);
+* ``residual_limit``: volts of a full-scale action (default 3 V, see the README);
+* ``base``: True runs ASTSMC inside; False switches it off (pure RL, ``residual_limit``
+  then defaults to ``u_max``);
+* ``rate_penalty``: weight of the penalty on the action's change per decision (default 0).
+
+Action: ``Box(-1, 1, (3,), float32)``; beyond the bounds it is clipped. A zero action
+reproduces ASTSMC exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from astsmc_gym.env import ThreeDofArmEnv
+from astsmc_gym.params import DT, N_JOINTS, U_MAX
+from astsmc_gym.residual import DECISION_PERIOD, FEATURE_CLIP, RESIDUAL_LIMIT, RESIDUAL_OBS_SIZE, ResidualBatch
+from astsmc_gym.scenarios import Scenario
+from astsmc_gym.vector_env import ThreeDofArmVectorEnv
+
+__all__ = ["ThreeDofArmResidualEnv", "ThreeDofArmResidualVectorEnv"]
+
+
+def _residual_settings(
+    decision_period: Any, residual_limit: Any, base: Any, rate_penalty: Any, u_max: float
+) -> tuple[int, float, bool, float]:
+    if not (isinstance(decision_period, int | np.integer) and decision_period >= 1):
+        raise ValueError(f"decision_period: expected a positive number of control periods, got {decision_period!r}")
+    if not isinstance(base, bool):
+        raise ValueError(f"base: expected True (ASTSMC inside) or False, got {base!r}")
+    limit = (u_max if not base else RESIDUAL_LIMIT) if residual_limit is None else residual_limit
+    for name, v in (("residual_limit", limit), ("rate_penalty", rate_penalty)):
+        if not (isinstance(v, int | float | np.floating) and np.isfinite(v) and v >= 0):
+            raise ValueError(f"{name}: expected a non-negative number, got {v!r}")
+    return int(decision_period), float(limit), base, float(rate_penalty)
+
+
+class _ResidualMixin:
+    """What both residual envs add to the base envs: spaces and the batch."""
+
+    dt: float
+    u_max: float
+    obs_noise: tuple[float, float]
+    _residual: tuple[int, float, bool, float]
+
+    def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
+        return (
+            spaces.Box(-1.0, 1.0, (N_JOINTS,), np.float32),
+            spaces.Box(-FEATURE_CLIP, FEATURE_CLIP, (RESIDUAL_OBS_SIZE,), np.float32),
+        )
+
+    def _make_batch(self, n: int) -> ResidualBatch:
+        period, limit, base, penalty = self._residual
+        return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, period, limit, base, penalty)
+
+
+class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
+    """The residual env, one episode (see the module docstring)."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # noqa: RUF012
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario | Mapping[str, Any] = "randomized",
+        dt: float = DT,
+        u_max: float = U_MAX,
+        obs_noise: float | tuple[float, float] = 0.0,
+        render_mode: str | None = None,
+        decision_period: int = DECISION_PERIOD,
+        residual_limit: float | None = None,
+        base: bool = True,
+        rate_penalty: float = 0.0,
+    ) -> None:
+        self._residual = _residual_settings(decision_period, residual_limit, base, rate_penalty, u_max)
+        super().__init__(scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise, render_mode=render_mode)
+
+
+class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
+    """The residual env, ``num_envs`` episodes in numpy (see the module docstring);
+    ``max_episode_steps`` counts decisions.
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: str | Path | Scenario | Mapping[str, Any] = "randomized",
+        dt: float = DT,
+        u_max: float = U_MAX,
+        obs_noise: float | tuple[float, float] = 0.0,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        decision_period: int = DECISION_PERIOD,
+        residual_limit: float | None = None,
+        base: bool = True,
+        rate_penalty: float = 0.0,
+    ) -> None:
+        self._residual = _residual_settings(decision_period, residual_limit, base, rate_penalty, u_max)
+        super().__init__(num_envs=num_envs, scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise,
+                         max_episode_steps=max_episode_steps, render_mode=render_mode)
+
+    def _max_periods(self) -> int | None:
+        return None if self.max_episode_steps is None else self.max_episode_steps * self._residual[0]

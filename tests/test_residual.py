@@ -1,0 +1,175 @@
+"""ThreeDofArmResidual-v0 and the policy that puts a residual agent on the base env."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import astsmc_gym
+from astsmc_gym import metrics
+from astsmc_gym.evaluation import rollout
+from astsmc_gym.residual import RESIDUAL_OBS_SIZE, ResidualAgentPolicy, residual_features
+from baselines.smc import ASTSMC
+
+RID = astsmc_gym.RESIDUAL_ENV_ID
+
+
+class LinearAgent:
+    """A fixed, deterministic stand-in for a trained agent: a = tanh(W x)."""
+
+    def __init__(self, seed: int = 0, scale: float = 0.3) -> None:
+        self.w = np.random.default_rng(seed).normal(0, scale, (3, RESIDUAL_OBS_SIZE))
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        x = np.asarray(obs, dtype=np.float64)
+        # an elementwise product and sum, not BLAS: its bits do not depend on memory layout
+        return np.tanh((x[:, None, :] * self.w[None]).sum(axis=2)).astype(np.float32), None
+
+
+def episode_traces(env, seed, agent=None, steps=None):
+    obs, _ = env.reset(seed=seed)
+    errs, us, n = [], [], 0
+    while True:
+        a = np.zeros(3, np.float32) if agent is None else agent.predict(obs[None])[0][0]
+        obs, _, term, trunc, info = env.step(a)
+        errs.append(info["error_trace"])
+        us.append(info["u_trace"])
+        n += 1
+        if term or trunc or (steps and n >= steps):
+            return np.concatenate(errs)[None], np.concatenate(us)[None]
+
+
+@pytest.mark.parametrize("scenario", ["randomized", "paper-perturbed", "ood"])
+def test_zero_action_reproduces_astsmc_exactly(scenario):
+    env = gym.make(RID, scenario=scenario)
+    err, u = episode_traces(env, seed=11)
+    ref = rollout(ASTSMC(), scenario, [11])
+    np.testing.assert_array_equal(err, ref.error)
+    np.testing.assert_array_equal(u, ref.u)
+    assert metrics.rms(err)[0].tolist() == ref.rms()[0].tolist()
+
+
+def test_the_agent_acts_on_the_base_env_exactly_as_in_the_residual_env():
+    agent = LinearAgent()
+    err, u = episode_traces(gym.make(RID, scenario="randomized"), seed=4, agent=agent)
+    via_base = rollout(ResidualAgentPolicy(agent), "randomized", [4])
+    np.testing.assert_array_equal(err, via_base.error)
+    np.testing.assert_array_equal(u, via_base.u)
+    assert not np.array_equal(u, rollout(ASTSMC(), "randomized", [4]).u)  # the residual did something
+
+
+def test_residual_is_added_before_saturation_and_held_over_the_decision():
+    env = gym.make(RID, scenario="paper-nominal", residual_limit=2.0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([1.0, -0.5, 5.0], dtype=np.float32))  # 5.0 is clipped to 1
+    np.testing.assert_array_equal(info["residual"], [2.0, -1.0, 2.0])
+    assert info["u_trace"].shape == (10, 3)
+    np.testing.assert_allclose(info["u"], np.clip(info["u_base"] + info["residual"], -10, 10))
+
+
+def test_pure_rl_variant_applies_the_action_alone():
+    env = gym.make(RID, scenario="paper-nominal", base=False)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.5, 0.0, -1.0], dtype=np.float32))
+    np.testing.assert_array_equal(info["u_base"], 0.0)
+    np.testing.assert_array_equal(info["u_trace"], np.tile([5.0, 0.0, -10.0], (10, 1)))  # limit = u_max
+
+
+def test_reward_is_the_mean_base_reward_over_the_decision_minus_the_rate_penalty():
+    env = gym.make(RID, scenario="randomized", rate_penalty=0.5)
+    env.reset(seed=2)
+    a = np.array([0.2, -0.4, 0.6], dtype=np.float32)
+    _, r, _, _, info = env.step(a)
+    base = -np.mean((info["error_trace"][1:] / 10.0) ** 2)  # periods' rewards use the errors after each period
+    expected = (base * 9 - np.mean((info["error"] / 10.0) ** 2)) / 10 - 0.5 * np.mean(a.astype(np.float64) ** 2)
+    assert r == pytest.approx(expected, rel=1e-12)
+
+
+def test_failing_never_pays():
+    class Push:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.ones((len(obs), 3), dtype=np.float32), None
+
+    env = gym.make(RID, scenario="paper-nominal", base=False)
+    env.reset(seed=0)
+    total, term = 0.0, False
+    while not term:
+        _, r, term, trunc, info = env.step(np.ones(3, dtype=np.float32))
+        total += r
+        assert not trunc
+    assert info["failure"]
+    # the held error (over 700 deg) for the rest of 10 s costs far more than standing still (-1000)
+    assert total < -1000 * 10
+    del Push
+
+
+def test_features_layout_and_scaling():
+    obs = np.zeros((1, 15), dtype=np.float32)
+    obs[0, 0:3] = 10.0  # reference 10 deg, arm at 0
+    f = residual_features(
+        obs, np.zeros((1, 3)), np.full((1, 3), -150.0), np.ones((1, 3)), np.full((1, 3), 0.5), ASTSMC().slope
+    )
+    np.testing.assert_allclose(f[0, 0:3], 1.0)  # e / 10 deg
+    np.testing.assert_allclose(f[0, 6:9], 10.0 / 45.0)
+    np.testing.assert_allclose(f[0, 18:21], 20.0 / 100.0)  # s = e_d + 2 e
+    np.testing.assert_allclose(f[0, 24:27], -0.5)
+    np.testing.assert_allclose(f[0, 27:33], [0.1, 0.1, 0.1, 0.5, 0.5, 0.5])
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"base": False}])
+def test_checkers_are_clean(kwargs):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        gym_check_env(gym.make(RID, **kwargs).unwrapped, skip_render_check=True)
+        sb3_checker.check_env(gym.make(RID, **kwargs))
+    assert [str(w.message) for w in caught] == []
+
+
+def test_vector_env_equals_scalar_env_and_counts_decisions():
+    spec = gym.spec(RID)
+    assert spec.max_episode_steps == 1000
+    venv = gym.make_vec(RID, num_envs=3)
+    obs, _ = venv.reset(seed=[5, 6, 7])
+    envs = [gym.make(RID) for _ in range(3)]
+    for i, e in enumerate(envs):
+        np.testing.assert_array_equal(obs[i], e.reset(seed=5 + i)[0])
+    agent = LinearAgent(1)
+    for _ in range(30):
+        act = agent.predict(obs)[0]
+        obs, rew, *_ = venv.step(act)
+        for i, e in enumerate(envs):
+            o, r, *_ = e.step(act[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert rew[i] == r
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"decision_period": 0}, "decision_period"),
+        ({"residual_limit": -1.0}, "residual_limit"),
+        ({"base": "yes"}, "base"),
+        ({"rate_penalty": float("nan")}, "rate_penalty"),
+    ],
+)
+def test_bad_arguments_raise_value_error(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make(RID, **kwargs)
+
+
+def test_decision_period_must_divide_the_episode():
+    env = gym.make(RID, decision_period=7)
+    with pytest.raises(ValueError, match="decision_period"):
+        env.reset(seed=0)
+
+
+def test_bad_actions_raise_value_error():
+    env = gym.make(RID)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.unwrapped.step(np.array([np.nan, 0.0, 0.0]))
