@@ -30,6 +30,7 @@ __all__ = [
     "SUITES",
     "TRAIN_SEEDS",
     "VALIDATION_SEEDS",
+    "VALIDATION_SUITE",
     "Suite",
     "check_training_seeds",
     "get_suite",
@@ -131,6 +132,10 @@ def load_suite(path: str | Path) -> Suite:
 SUITES: dict[str, Path] = {
     name: SUITE_DIR / f"{name}.yaml" for name in ("paper-nominal", "paper-perturbed", "randomized-test", "ood")
 }
+
+
+#: the validation suite training scores its checkpoints on (seeds in VALIDATION_SEEDS)
+VALIDATION_SUITE = SUITE_DIR / "randomized-validation.yaml"
 
 
 def get_suite(name_or_path: str | Path) -> Suite:

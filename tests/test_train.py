@@ -1,0 +1,170 @@
+"""astsmc-train: a smoke run, its files, do-no-harm, resume after SIGKILL, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+
+from astsmc_gym import metrics
+from astsmc_gym.evaluation import rollout
+from astsmc_gym.suites import VALIDATION_SUITE, load_suite
+from baselines.smc import ASTSMC
+from eval.models import load_sb3_policy
+from train.cli import main
+
+TINY = {
+    "learning_starts": 200,
+    "eval_freq": 400,
+    "checkpoint_freq": 400,
+    "eval_episodes": 2,
+    "n_envs": 4,
+    "batch_size": 64,
+    "policy_kwargs": {"net_arch": [16, 16]},
+}
+
+
+def write_config(path: Path, **extra) -> Path:
+    path.write_text(yaml.safe_dump({**TINY, **extra}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("train")
+    out = tmp / "run"
+    status = main(
+        [
+            "--algo",
+            "sac",
+            "--timesteps",
+            "800",
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+            "--config",
+            str(write_config(tmp / "tiny.yml")),
+            "--no-progress",
+        ]
+    )
+    assert status == 0
+    return out
+
+
+def test_smoke_run_writes_a_loadable_model_and_its_config(smoke):
+    for name in ("config.yml", "args.yml", "command.txt", "validation.json", "best_model.zip", "final_model.zip"):
+        assert (smoke / name).exists(), name
+    config = yaml.safe_load((smoke / "config.yml").read_text())
+    assert config["n_timesteps"] == 800 and config["n_envs"] == 4 and config["policy_kwargs"] == {"net_arch": [16, 16]}
+    assert yaml.safe_load((smoke / "args.yml").read_text())["seed"] == 3
+    assert (smoke / "command.txt").read_text().startswith("astsmc-train --algo sac --timesteps 800")
+    model = load_sb3_policy(smoke / "final_model.zip")
+    action, _ = model.predict(np.zeros((2, 33), dtype=np.float32), deterministic=True)
+    assert action.shape == (2, 3) and np.all(np.abs(action) <= 1.0)
+    assert list((smoke / "tb").rglob("events.out.tfevents.*"))
+
+
+def test_the_agent_starts_as_astsmc(smoke):
+    """Do no harm: zeroed last layer, so the first validation equals ASTSMC's score."""
+    curve = json.loads((smoke / "validation.json").read_text())["curve"]
+    suite = load_suite(VALIDATION_SUITE).head(2)
+    astsmc = float(metrics.rms_score(rollout(ASTSMC(), suite.scenario, suite.seeds).error).mean())
+    assert curve[0]["timesteps"] <= 4 * 1 and curve[0]["rms_deg"] == pytest.approx(astsmc, rel=1e-12)
+    assert [p["timesteps"] for p in curve] == sorted(p["timesteps"] for p in curve)
+
+
+def test_warmup_actions_are_small_not_uniform():
+    import gymnasium as gym
+
+    import astsmc_gym  # noqa: F401
+    from train.algorithms import ResidualSAC
+
+    model = ResidualSAC("MlpPolicy", gym.make("ThreeDofArmResidual-v0"), learning_starts=1000, seed=0, device="cpu")
+    model.warmup_std = 0.1
+    actions = np.array([model._sample_action(1000, None, 1)[0][0] for _ in range(500)])
+    assert abs(actions.mean()) < 0.02 and 0.08 < actions.std() < 0.12  # uniform on [-1, 1] would have std 0.58
+
+
+def test_resume_after_sigkill_continues_from_the_last_checkpoint(tmp_path):
+    out = tmp_path / "run"
+    cfg = write_config(tmp_path / "c.yml", checkpoint_freq=200, eval_freq=100000)
+    cmd = [
+        sys.executable,
+        "-m",
+        "train",
+        "--algo",
+        "sac",
+        "--timesteps",
+        "100000",
+        "--out",
+        str(out),
+        "--config",
+        str(cfg),
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.time() + 300
+        while time.time() < deadline and not list((out / "checkpoints").glob("model_replay_buffer_*_steps.pkl")):
+            time.sleep(0.2)
+        time.sleep(1.0)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert not (out / "final_model.zip").exists()
+    done = sorted(int(p.name.split("_")[1]) for p in (out / "checkpoints").glob("model_*_steps.zip"))
+    assert done, "no checkpoint before the kill"
+    # resume, with a smaller total so that the test ends quickly: it continues from the checkpoint
+    cfg_path = out / "config.yml"
+    config = yaml.safe_load(cfg_path.read_text())
+    config["n_timesteps"] = done[-1] + 400
+    cfg_path.write_text(yaml.safe_dump(config))
+    res = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert "resuming from model_" in res.stderr
+    final = load_sb3_policy(out / "final_model.zip")
+    assert final.num_timesteps >= done[-1] + 400 - 4
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--algo", "dqn"], "invalid choice"),
+        (["--timesteps", "0"], "--timesteps"),
+        (["--seed", "-1"], "--seed"),
+    ],
+)
+def test_bad_arguments(argv, message, tmp_path, capsys):
+    try:
+        status = main([*argv, "--out", str(tmp_path / "o"), "--no-progress"])
+    except SystemExit as e:  # argparse's own errors
+        status = e.code
+    assert status == 2 and message in capsys.readouterr().err
+
+
+def test_bad_config_and_out_folders(tmp_path, capsys):
+    bad = tmp_path / "bad.yml"
+    bad.write_text("learning_rat: 0.1\n")
+    assert main(["--out", str(tmp_path / "a"), "--config", str(bad), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown key(s) ['learning_rat']" in err and "learning_rate" in err
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "something").write_text("keep me")
+    assert main(["--out", str(taken), "--no-progress"]) == 2
+    assert "already holds a run" in capsys.readouterr().err and (taken / "something").read_text() == "keep me"
+    empty = tmp_path / "empty"
+    assert main(["--out", str(empty), "--resume", "--no-progress"]) == 2
+    assert "no run to resume" in capsys.readouterr().err

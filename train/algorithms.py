@@ -1,0 +1,73 @@
+"""stable-baselines3's algorithms, started from "do no harm" for a residual agent.
+
+* The actor's last layer is zeroed, so the initial policy's mean action is 0: the agent
+  starts as ASTSMC alone. Its initial action std is ``initial_std``.
+* During ``learning_starts`` SB3 fills the buffer with ``action_space.sample()``: uniform,
+  full-scale residuals. :class:`DoNoHarmMixin` replaces them by small zero-mean Gaussian
+  actions of std ``warmup_std`` (clipped to the bounds).
+
+The subclasses keep SB3's file format: a saved model loads with ``SAC.load`` (or ours).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO, SAC, TD3
+
+__all__ = ["ALGORITHMS", "ResidualPPO", "ResidualSAC", "ResidualTD3", "zero_last_layer"]
+
+
+class DoNoHarmMixin:
+    """Small zero-mean warm-up actions instead of uniform samples (off-policy algorithms)."""
+
+    warmup_std: float = 0.1
+
+    def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> Any:
+        if self.num_timesteps < learning_starts:  # type: ignore[attr-defined]
+            if getattr(self, "_warmup_rng", None) is None:
+                self._warmup_rng = np.random.default_rng(getattr(self, "seed", None))
+            rng = self._warmup_rng
+            shape = (n_envs, *self.action_space.shape)  # type: ignore[attr-defined]
+            scaled = np.clip(rng.normal(0.0, self.warmup_std, shape), -1.0, 1.0).astype(np.float32)
+            return self.policy.unscale_action(scaled), scaled  # type: ignore[attr-defined]
+        return super()._sample_action(learning_starts, action_noise, n_envs)  # type: ignore[misc]
+
+
+def zero_last_layer(model: Any, initial_std: float | None = None) -> None:
+    """Zero the actor's output layer (mean action 0) and set the initial action std."""
+    with th.no_grad():
+        if isinstance(model, SAC):
+            model.actor.mu.weight.zero_()
+            model.actor.mu.bias.zero_()
+            if initial_std is not None:
+                model.actor.log_std.weight.zero_()
+                model.actor.log_std.bias.fill_(math.log(initial_std))
+        elif isinstance(model, TD3):
+            for net in (model.actor, model.actor_target):
+                last = [m for m in net.mu if isinstance(m, th.nn.Linear)][-1]
+                last.weight.zero_()
+                last.bias.zero_()
+        elif isinstance(model, PPO):
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
+            if initial_std is not None:
+                model.policy.log_std.fill_(math.log(initial_std))
+
+
+class ResidualSAC(DoNoHarmMixin, SAC):
+    """SAC with small warm-up actions."""
+
+
+class ResidualTD3(DoNoHarmMixin, TD3):
+    """TD3 with small warm-up actions."""
+
+
+class ResidualPPO(PPO):
+    """PPO (on-policy: no warm-up buffer; the zeroed last layer does the "no harm")."""
+
+
+ALGORITHMS: dict[str, type] = {"sac": ResidualSAC, "td3": ResidualTD3, "ppo": ResidualPPO}

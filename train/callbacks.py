@@ -1,0 +1,104 @@
+"""Training callbacks: validation with the shared RMS metric, and env-steps/s.
+
+:class:`ValidationCallback` puts the current agent on the base env through
+:class:`~astsmc_gym.residual.ResidualAgentPolicy` (exactly as the leaderboard will), scores it
+on the validation suite (seeds disjoint from every test suite) with the shared metric, logs
+``eval/rms_deg`` to TensorBoard, appends the learning curve to ``validation.json`` and keeps
+the best model as ``best_model.zip``. Its state is in that file, so a resumed run goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from astsmc_gym import metrics
+from astsmc_gym.evaluation import rollout
+from astsmc_gym.residual import ResidualAgentPolicy
+from astsmc_gym.suites import Suite, check_training_seeds
+from eval.io import write_json_atomic, write_with
+
+__all__ = ["SpeedCallback", "ValidationCallback"]
+
+
+class ValidationCallback(BaseCallback):
+    """Score the agent every ``eval_freq`` agent steps on ``suite``; keep the best.
+
+    Args:
+        suite: the validation suite (its seeds are checked against the test range).
+        out: the run's folder.
+        eval_freq: agent steps (summed over sub-envs) between validations.
+        residual: (decision_period, residual_limit, base) of the training env.
+        dt: control period [s].
+    """
+
+    def __init__(self, suite: Suite, out: Path, eval_freq: int, residual: tuple[int, float, bool], dt: float) -> None:
+        super().__init__()
+        check_training_seeds(suite.seeds, "validation seeds")
+        self.suite, self.out, self.eval_freq, self.residual, self.dt = suite, Path(out), int(eval_freq), residual, dt
+        path = self.out / "validation.json"
+        self.state: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {"curve": [], "best": None}
+        self._next = 0
+        self._t0 = time.perf_counter()
+
+    def _on_training_start(self) -> None:
+        done = [p["timesteps"] for p in self.state["curve"]]
+        self._next = (max(done) + self.eval_freq) if done else self.model.num_timesteps
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps >= self._next:
+            self.validate()
+            self._next = self.model.num_timesteps + self.eval_freq
+        return True
+
+    def _on_training_end(self) -> None:
+        done = [p["timesteps"] for p in self.state["curve"]]
+        if not done or max(done) < self.model.num_timesteps:
+            self.validate()
+
+    def validate(self) -> float:
+        """Score the current agent, log it, and save it if it is the best so far."""
+        period, limit, base = self.residual
+        policy = ResidualAgentPolicy(self.model, period, limit, base, dt=self.dt)
+        r = rollout(policy, self.suite.scenario, self.suite.seeds, dt=self.dt)
+        score = float(metrics.rms_score(r.error).mean())
+        point = {
+            "timesteps": int(self.model.num_timesteps),
+            "rms_deg": score,
+            "tv_u": float(metrics.tv_rate(r.u, self.dt).mean()),
+            "failure_rate": float(r.failed.mean()),
+            "wall_time_s": time.perf_counter() - self._t0,
+        }
+        self.state["curve"].append(point)
+        self.logger.record("eval/rms_deg", score)
+        self.logger.record("eval/tv_u", point["tv_u"])
+        best = self.state["best"]
+        if best is None or score < best["rms_deg"]:
+            write_with(self.out / "best_model.zip", lambda tmp: self.model.save(tmp))
+            self.state["best"] = point
+        write_json_atomic(self.out / "validation.json", self.state)
+        return score
+
+
+class SpeedCallback(BaseCallback):
+    """Log ``time/env_steps_per_s``: control periods simulated per second of training."""
+
+    def __init__(self, decision_period: int) -> None:
+        super().__init__()
+        self.period = decision_period
+        self._t = time.perf_counter()
+        self._n = 0
+
+    def _on_step(self) -> bool:
+        if self.n_calls % 200 == 0:
+            now = time.perf_counter()
+            steps = (self.model.num_timesteps - self._n) * self.period
+            rate = steps / max(now - self._t, 1e-9)
+            self.logger.record("time/env_steps_per_s", float(np.round(rate)))
+            self._t, self._n = now, self.model.num_timesteps
+        return True

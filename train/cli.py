@@ -1,0 +1,214 @@
+"""``astsmc-train``: train a residual agent on ThreeDofArmResidual-v0 with stable-baselines3.
+
+    astsmc-train --algo sac --timesteps 600000 --seed 0 --out runs/sac0 [--config FILE] [--resume]
+
+Hyperparameters come from ``train/hyperparams/{algo}.yml`` (rl-baselines3-zoo's layout, keyed
+by env id), overridden by ``--config FILE`` (a YAML mapping of the same keys) and by the
+flags. Beside the run it writes ``config.yml`` (the resolved hyperparameters), ``args.yml``
+and ``command.txt``, so the run can be repeated exactly; TensorBoard logs under ``tb/``,
+checkpoints (with the replay buffer for SAC/TD3) under ``checkpoints/``, the validation curve
+``validation.json``, ``best_model.zip`` (best validation RMS) and ``final_model.zip``.
+``--resume`` continues an interrupted run (even one killed with SIGKILL) from its last
+complete checkpoint. Training draws its episodes from seeds in
+``astsmc_gym.suites.TRAIN_SEEDS``, validation from ``VALIDATION_SEEDS``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shlex
+import sys
+import time
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from astsmc_gym import RESIDUAL_ENV_ID
+from astsmc_gym.params import DT
+from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, check_training_seeds, load_suite
+from eval.io import write_atomic
+
+__all__ = ["load_hyperparams", "main", "train"]
+
+HYPERPARAMS = Path(__file__).with_name("hyperparams")
+#: keys of ours beside SB3's constructor arguments
+EXTRA_KEYS = (
+    "n_timesteps",
+    "policy",
+    "n_envs",
+    "env_kwargs",
+    "warmup_std",
+    "initial_std",
+    "eval_freq",
+    "eval_episodes",
+    "checkpoint_freq",
+    "noise_type",
+    "noise_std",
+)
+ALGOS = ("sac", "td3", "ppo")
+
+
+def load_hyperparams(algo: str, config: str | Path | None = None, env_id: str = RESIDUAL_ENV_ID) -> dict[str, Any]:
+    """The algorithm's defaults for ``env_id``, updated by a ``--config`` YAML file."""
+    if algo not in ALGOS:
+        raise ValueError(f"--algo: {algo!r} is not one of {list(ALGOS)}")
+    table = yaml.safe_load((HYPERPARAMS / f"{algo}.yml").read_text())
+    params = dict(table[env_id])
+    if config is not None:
+        from astsmc_gym.datafiles import read_data_file
+
+        extra = read_data_file(config, "config")
+        if isinstance(extra, dict) and env_id in extra:  # the zoo's layout, keyed by env id
+            extra = extra[env_id]
+        if not isinstance(extra, dict):
+            raise ValueError(f"config file {str(config)!r}: expected a mapping of hyperparameters")
+        unknown = sorted(set(extra) - set(params) - set(_sb3_arguments(algo)) - set(EXTRA_KEYS))
+        if unknown:
+            valid = sorted(set(params) | set(_sb3_arguments(algo)) | set(EXTRA_KEYS))
+            raise ValueError(f"config file {str(config)!r}: unknown key(s) {unknown}; valid keys are {valid}")
+        params.update(extra)
+    return params
+
+
+def _sb3_arguments(algo: str) -> list[str]:
+    import inspect
+
+    from train.algorithms import ALGORITHMS
+
+    return [p for p in inspect.signature(ALGORITHMS[algo].__init__).parameters if p not in ("self", "env", "policy")]
+
+
+def _latest_checkpoint(folder: Path, off_policy: bool) -> tuple[Path, Path | None] | None:
+    """The newest checkpoint whose files are complete (a SIGKILL may have cut the last one)."""
+    found = []
+    for z in folder.glob("model_*_steps.zip"):
+        m = re.fullmatch(r"model_(\d+)_steps\.zip", z.name)
+        if m:
+            found.append((int(m.group(1)), z))
+    for steps, z in sorted(found, reverse=True):
+        buf = folder / f"model_replay_buffer_{steps}_steps.pkl"
+        if not zipfile.is_zipfile(z) or (off_policy and not buf.exists()):
+            continue
+        return z, (buf if off_policy else None)
+    return None
+
+
+def train(args: argparse.Namespace, command: str) -> Path:
+    """Run (or resume) one training; returns the run's folder."""
+    import torch
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
+    from train.algorithms import ALGORITHMS, zero_last_layer
+    from train.callbacks import SpeedCallback, ValidationCallback
+    from train.vec_env import NativeVecEnv
+
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()) and not args.resume:
+        raise ValueError(f"--out: {str(out)!r} already holds a run; pass --resume to continue it, or another folder")
+    if args.resume and not (out / "config.yml").exists():
+        raise ValueError(f"--resume: {str(out)!r} holds no run to resume (no config.yml)")
+    out.mkdir(parents=True, exist_ok=True)
+    if args.resume:
+        params = yaml.safe_load((out / "config.yml").read_text())
+    else:
+        params = load_hyperparams(args.algo, args.config)
+        if args.timesteps is not None:
+            params["n_timesteps"] = args.timesteps
+        if args.no_base:
+            params["env_kwargs"] = {**params.get("env_kwargs", {}), "base": False, "residual_limit": None}
+        write_atomic(out / "config.yml", yaml.safe_dump(params, sort_keys=True))
+        write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
+        write_atomic(out / "command.txt", command + "\n")
+    n_envs = int(params["n_envs"])
+    seeds = [TRAIN_SEEDS.start + args.seed * n_envs + i for i in range(n_envs)]
+    check_training_seeds(seeds)
+    torch.set_num_threads(max(1, args.threads))
+    env_kwargs = dict(params.get("env_kwargs", {}))
+    venv = ThreeDofArmResidualVectorEnv(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
+    residual = (venv._residual[0], venv._residual[1], venv._residual[2])
+    env = VecMonitor(NativeVecEnv(venv))
+    env.seed(seeds[0])
+    cls = ALGORITHMS[args.algo]
+    kwargs = {k: v for k, v in params.items() if k not in EXTRA_KEYS}
+    if params.get("noise_type") == "normal":
+        kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * 3, sigma=[float(params["noise_std"])] * 3)
+    ckpt = _latest_checkpoint(out / "checkpoints", off_policy=args.algo != "ppo") if args.resume else None
+    if ckpt is not None:
+        model = cls.load(ckpt[0], env=env, device="cpu", tensorboard_log=str(out / "tb"))  # our own, trusted file
+        if ckpt[1] is not None:
+            model.load_replay_buffer(ckpt[1])
+        print(f"resuming from {ckpt[0].name} at {model.num_timesteps} steps", file=sys.stderr)
+    else:
+        model = cls(
+            params["policy"], env, seed=args.seed, device="cpu", tensorboard_log=str(out / "tb"), verbose=0, **kwargs
+        )
+        zero_last_layer(model, params.get("initial_std"))
+    if hasattr(model, "warmup_std"):
+        model.warmup_std = float(params.get("warmup_std", 0.1))
+    suite = load_suite(VALIDATION_SUITE).head(int(params.get("eval_episodes", 16)))
+    callbacks = CallbackList(
+        [
+            CheckpointCallback(
+                max(1, int(params["checkpoint_freq"]) // n_envs),
+                str(out / "checkpoints"),
+                name_prefix="model",
+                save_replay_buffer=args.algo != "ppo",
+            ),
+            ValidationCallback(suite, out, int(params["eval_freq"]), residual, DT),
+            SpeedCallback(residual[0]),
+        ]
+    )
+    total = int(params["n_timesteps"])
+    remaining = max(0, total - model.num_timesteps)
+    t0 = time.perf_counter()
+    model.learn(
+        remaining,
+        callback=callbacks,
+        progress_bar=not args.no_progress,
+        reset_num_timesteps=ckpt is None,
+        tb_log_name="run",
+    )
+    wall = time.perf_counter() - t0
+    model.save(out / "final_model.zip")
+    periods = remaining * residual[0]
+    print(
+        f"trained {remaining} agent steps ({periods / 1e6:.1f} M env-steps) in {wall:.0f} s: "
+        f"{periods / max(wall, 1e-9):.0f} env-steps/s; run in {out}"
+    )
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line; returns the exit status (2 for bad input, with one line on stderr)."""
+    p = argparse.ArgumentParser(description="Train a residual agent on ThreeDofArmResidual-v0.")
+    p.add_argument("--algo", choices=ALGOS, default="sac")
+    p.add_argument("--timesteps", type=int, help="agent steps (decisions), summed over sub-envs")
+    p.add_argument("--seed", type=int, default=0, help="training seed (episodes from TRAIN_SEEDS)")
+    p.add_argument("--out", required=True, help="the run's folder")
+    p.add_argument("--config", help="YAML file of hyperparameters overriding train/hyperparams/ALGO.yml")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--no-base", action="store_true", help="switch ASTSMC off: pure RL with the full voltage range")
+    p.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    command = shlex.join(["astsmc-train", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        if args.timesteps is not None and args.timesteps < 1:
+            raise ValueError(f"--timesteps: expected a positive number, got {args.timesteps}")
+        if args.seed < 0:
+            raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
+        train(args, command)
+    except ValueError as e:
+        print(f"astsmc-train: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

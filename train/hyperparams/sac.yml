@@ -1,0 +1,29 @@
+# SAC on the residual env, in the layout of rl-baselines3-zoo's hyperparams/sac.yml (keyed by
+# env id). Values are plain YAML (the zoo writes policy_kwargs as Python source; we never eval).
+# Keys the zoo does not know: env_kwargs (passed to the env), warmup_std (std of the small
+# zero-mean actions that replace uniform sampling during learning_starts), initial_std (the
+# policy's initial action std, with its last layer zeroed: it starts at ASTSMC),
+# eval_freq / eval_episodes (validation with the shared RMS metric) and checkpoint_freq.
+ThreeDofArmResidual-v0:
+  n_timesteps: 600000
+  policy: MlpPolicy
+  n_envs: 16
+  learning_rate: 0.0003
+  buffer_size: 1000000
+  batch_size: 256
+  learning_starts: 5000
+  train_freq: 1
+  gradient_steps: 1
+  gamma: 0.99
+  tau: 0.005
+  ent_coef: auto
+  policy_kwargs:
+    net_arch: [128, 128]
+  env_kwargs:
+    residual_limit: 3.0
+    rate_penalty: 0.05
+  warmup_std: 0.1
+  initial_std: 0.1
+  eval_freq: 50000
+  eval_episodes: 16
+  checkpoint_freq: 50000

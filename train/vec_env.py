@@ -1,0 +1,81 @@
+"""The native vector env as a stable-baselines3 ``VecEnv``.
+
+SB3 resets a finished sub-env within the same step and returns the episode's last
+observation in ``info["terminal_observation"]``; gymnasium's native vector env resets on the
+next step. :class:`NativeVecEnv` bridges the two with a masked reset, so SB3 trains on the
+numpy batch directly (no per-sub-env Python objects). Wrap it in SB3's ``VecMonitor`` for
+episode statistics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+__all__ = ["NativeVecEnv"]
+
+
+class NativeVecEnv(VecEnv):
+    """SB3's ``VecEnv`` interface over a gymnasium native ``VectorEnv`` (ours)."""
+
+    def __init__(self, venv: Any) -> None:
+        self.venv = venv
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        """Reset every sub-env (with the seeds given to :meth:`seed`, if any)."""
+        seeds = self._seeds if any(s is not None for s in self._seeds) else None
+        obs, _ = self.venv.reset(seed=seeds)
+        self._reset_seeds()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Remember the actions for :meth:`step_wait`."""
+        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step all sub-envs; finished ones are reset at once (SB3's convention)."""
+        obs, reward, term, trunc, _ = self.venv.step(self._actions)
+        done = term | trunc
+        infos: list[dict[str, Any]] = [
+            {"TimeLimit.truncated": bool(trunc[i] and not term[i]), "failure": bool(term[i])}
+            for i in range(self.num_envs)
+        ]
+        if done.any():
+            for i in np.flatnonzero(done):
+                infos[i]["terminal_observation"] = obs[i].copy()
+            fresh, _ = self.venv.reset(options={"reset_mask": done})
+            obs = obs.copy()
+            obs[done] = fresh[done]
+        return obs, reward.astype(np.float32), done, infos
+
+    def close(self) -> None:
+        """Close the underlying env."""
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """The underlying env's attribute, once per sub-env asked for."""
+        return [getattr(self.venv, attr_name)] * len(self._get_indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set an attribute of the underlying env (shared by all sub-envs)."""
+        setattr(self.venv, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """Call a method of the underlying env once, for every sub-env asked for."""
+        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [result] * len(self._get_indices(indices))
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        """The sub-envs are rows of one numpy batch, never wrapped."""
+        return [False] * len(self._get_indices(indices))
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """No images: the training env does not render."""
+        return [None] * self.num_envs
