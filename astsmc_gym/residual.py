@@ -83,8 +83,15 @@ class ResidualBatch:
     """
 
     def __init__(
-        self, n: int, dt: float, u_max: float, obs_noise: tuple[float, float], decision_period: int = DECISION_PERIOD,
-        residual_limit: float = RESIDUAL_LIMIT, base: bool = True, rate_penalty: float = 0.0,
+        self,
+        n: int,
+        dt: float,
+        u_max: float,
+        obs_noise: tuple[float, float],
+        decision_period: int = DECISION_PERIOD,
+        residual_limit: float = RESIDUAL_LIMIT,
+        base: bool = True,
+        rate_penalty: float = 0.0,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
         self.n, self.dt, self.u_max = n, self.arm.dt, self.arm.u_max
@@ -133,8 +140,9 @@ class ResidualBatch:
     def features(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
         """The agent's observation of ``rows``."""
         z, b_hat = self._state
-        return residual_features(self._obs[rows], z[rows], b_hat[rows], self._u_prev[rows], self._a_prev[rows],
-                                 self._slope)
+        return residual_features(
+            self._obs[rows], z[rows], b_hat[rows], self._u_prev[rows], self._a_prev[rows], self._slope
+        )
 
     def load(self, rows: np.ndarray, episodes: list[Any], noise_seeds: list[int], limits: list[int]) -> Any:
         """Start episodes (see :meth:`ArmBatch.load`); returns (agent observation, f) of ``rows``."""
@@ -186,8 +194,9 @@ class ResidualBatch:
         self._a_prev = a
         reward = reward / p - self.rate_penalty * np.mean(change * change, axis=1)
         extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
-        return StepResult(self.features(), reward, failed, res.truncated & ~failed, res.time, res.error, res.u, res.f,
-                          extra)
+        return StepResult(
+            self.features(), reward, failed, res.truncated & ~failed, res.time, res.error, res.u, res.f, extra
+        )
 
 
 class ResidualAgentPolicy(BatchedPolicy):
@@ -202,8 +211,12 @@ class ResidualAgentPolicy(BatchedPolicy):
     name = "residual"
 
     def __init__(
-        self, agent: Any, decision_period: int = DECISION_PERIOD, residual_limit: float = RESIDUAL_LIMIT,
-        base: bool = True, dt: float = 1e-3,
+        self,
+        agent: Any,
+        decision_period: int = DECISION_PERIOD,
+        residual_limit: float = RESIDUAL_LIMIT,
+        base: bool = True,
+        dt: float = 1e-3,
     ) -> None:
         super().__init__(dt=dt)
         self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
@@ -222,8 +235,9 @@ class ResidualAgentPolicy(BatchedPolicy):
         decide = count[:, 0] % self.period == 0
         a_held = a_held.copy()
         if decide.any():
-            feats = residual_features(raw[decide], z[decide], b_hat[decide], u_prev[decide], a_held[decide],
-                                      self._slope)
+            feats = residual_features(
+                raw[decide], z[decide], b_hat[decide], u_prev[decide], a_held[decide], self._slope
+            )
             a, _ = self.agent.predict(feats, deterministic=True)
             a_held[decide] = np.clip(np.asarray(a, dtype=np.float64).reshape(-1, N_JOINTS), -1.0, 1.0)
         if self.controller is not None:

@@ -107,8 +107,15 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         rate_penalty: float = 0.0,
     ) -> None:
         self._residual = _residual_settings(decision_period, residual_limit, base, rate_penalty, u_max)
-        super().__init__(num_envs=num_envs, scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise,
-                         max_episode_steps=max_episode_steps, render_mode=render_mode)
+        super().__init__(
+            num_envs=num_envs,
+            scenario=scenario,
+            dt=dt,
+            u_max=u_max,
+            obs_noise=obs_noise,
+            max_episode_steps=max_episode_steps,
+            render_mode=render_mode,
+        )
 
     def _max_periods(self) -> int | None:
         return None if self.max_episode_steps is None else self.max_episode_steps * self._residual[0]
