@@ -3,8 +3,11 @@
 A policy spec is
 
 * a built-in name: ``stsmc``, ``astsmc``, ``astsmc-equal-slope``, ``pid``, ``smc``, ``zero``;
-* ``sb3:PATH.zip`` or ``sb3:PATH.zip:ALGO``: a trained stable-baselines3 model
-  (see :mod:`eval.models` for what loading one does and risks);
+* ``sb3:PATH.zip`` or ``sb3:PATH.zip:ALGO``: a trained stable-baselines3 model of the base
+  env (see :mod:`eval.models` for what loading one does and risks);
+* ``residual:PATH.zip``: an agent trained on ``ThreeDofArmResidual-v0`` by ``astsmc-train``
+  (its ``config.yml`` beside the zip gives the residual's settings), run on top of ASTSMC;
+* the shipped residual models by name (``astsmc_gym/models/NAME/``), e.g. ``residual-sac``;
 * ``module:attribute``: any importable object with ``predict`` (or a class or factory that
   returns one; it is called with ``dt=`` when it accepts it).
 """
@@ -14,6 +17,7 @@ from __future__ import annotations
 import importlib
 import inspect
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from astsmc_gym.params import DT
@@ -21,7 +25,7 @@ from baselines.base import BatchedPolicy
 from baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy
 from baselines.smc import ASTSMC, STSMC
 
-__all__ = ["BUILTIN", "make_policy", "policy_label"]
+__all__ = ["BUILTIN", "load_residual_agent", "make_policy", "policy_label", "shipped_models"]
 
 #: factories of the built-in policies, given the control period [s]
 BUILTIN: dict[str, Callable[[float], BatchedPolicy]] = {
@@ -34,13 +38,47 @@ BUILTIN: dict[str, Callable[[float], BatchedPolicy]] = {
 }
 
 
+MODELS_DIR = Path(__file__).resolve().parents[1] / "astsmc_gym" / "models"
+
+
+def shipped_models() -> dict[str, Path]:
+    """The residual models shipped with the package, by name."""
+    return {p.parent.name: p for p in sorted(MODELS_DIR.glob("*/model.zip"))}
+
+
 def policy_label(spec: str) -> str:
     """The name a policy spec goes by in the tables."""
-    if spec.startswith("sb3:"):
-        from pathlib import Path
-
-        return Path(spec[4:].split(":")[0]).stem
+    if spec.startswith(("sb3:", "residual:")):
+        path = Path(spec.split(":", 1)[1].split(".zip")[0])
+        return path.parent.name if path.name == "model" else path.name
     return spec
+
+
+def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
+    """A residual agent saved by ``astsmc-train`` as a policy of the base env.
+
+    Reads ``config.yml`` beside the zip (plain YAML) for the decision period, the residual
+    limit and whether ASTSMC runs underneath; the weights load as data (:mod:`eval.models`).
+    """
+    import yaml
+
+    from astsmc_gym.residual import DECISION_PERIOD, RESIDUAL_LIMIT, ResidualAgentPolicy
+    from eval.models import load_sb3_policy
+
+    p = Path(path)
+    cfg_path = p.with_name("config.yml")
+    if not cfg_path.is_file():
+        raise ValueError(f"residual model {str(p)!r}: no config.yml beside it (written by astsmc-train)")
+    try:
+        cfg = yaml.safe_load(cfg_path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise ValueError(f"residual model {str(p)!r}: config.yml is not valid YAML ({e})") from None
+    env = dict(cfg.get("env_kwargs") or {})
+    base = bool(env.get("base", True))
+    limit = env.get("residual_limit")
+    limit = (RESIDUAL_LIMIT if base else 10.0) if limit is None else float(limit)
+    agent = load_sb3_policy(p)
+    return ResidualAgentPolicy(agent, int(env.get("decision_period", DECISION_PERIOD)), limit, base, dt=dt)
 
 
 def make_policy(spec: str, dt: float = DT) -> Any:
@@ -55,6 +93,10 @@ def make_policy(spec: str, dt: float = DT) -> Any:
         raise ValueError(f"policy: expected a name, sb3:PATH or module:attribute, got {spec!r}")
     if spec in BUILTIN:
         return BUILTIN[spec](dt)
+    if spec in shipped_models():
+        return load_residual_agent(shipped_models()[spec], dt)
+    if spec.startswith("residual:"):
+        return load_residual_agent(spec[len("residual:") :], dt)
     if spec.startswith("sb3:"):
         from eval.models import load_sb3_policy
 
@@ -77,5 +119,6 @@ def make_policy(spec: str, dt: float = DT) -> Any:
             raise ValueError(f"policy {spec!r}: {type(obj).__name__} has no predict(observation, state, episode_start)")
         return obj
     raise ValueError(
-        f"unknown policy {spec!r}; valid policies are {list(BUILTIN)}, sb3:PATH.zip[:ALGO] or module:attribute"
+        f"unknown policy {spec!r}; valid policies are {[*BUILTIN, *shipped_models()]}, sb3:PATH.zip[:ALGO], "
+        "residual:PATH.zip or module:attribute"
     )

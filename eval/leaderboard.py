@@ -34,12 +34,12 @@ from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.params import DT
 from astsmc_gym.suites import SUITES, Suite, get_suite
-from baselines.registry import BUILTIN, make_policy, policy_label
+from baselines.registry import BUILTIN, make_policy, policy_label, shipped_models
 from eval.io import write_atomic, write_json_atomic, write_with
 
 __all__ = ["DEFAULT_POLICIES", "evaluate", "main", "rank", "to_markdown"]
 
-DEFAULT_POLICIES = list(BUILTIN)
+DEFAULT_POLICIES = [*BUILTIN, *shipped_models()]
 COLUMNS = (
     "policy",
     "suite",

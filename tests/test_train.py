@@ -168,3 +168,24 @@ def test_bad_config_and_out_folders(tmp_path, capsys):
     empty = tmp_path / "empty"
     assert main(["--out", str(empty), "--resume", "--no-progress"]) == 2
     assert "no run to resume" in capsys.readouterr().err
+
+
+def test_a_trained_agent_goes_on_the_leaderboard_by_path(smoke, tmp_path):
+    from eval import leaderboard
+
+    suite = tmp_path / "short.yaml"
+    suite.write_text("name: short\nscenario: randomized\noverrides: {duration: 0.5}\nseeds: [1000000, 1000001]\n")
+    rows = leaderboard.run([f"residual:{smoke / 'best_model.zip'}", "astsmc"], [str(suite)], show_progress=False)
+    assert {r["policy"] for r in rows} == {"best_model", "astsmc"}
+    assert all(np.isfinite(r["rms_mean_deg"]) for r in rows)
+
+
+def test_a_residual_model_without_its_config_is_refused(smoke, tmp_path):
+    import shutil
+
+    from baselines.registry import make_policy
+
+    lonely = tmp_path / "lonely.zip"
+    shutil.copy(smoke / "best_model.zip", lonely)
+    with pytest.raises(ValueError, match=r"no config\.yml beside it"):
+        make_policy(f"residual:{lonely}")
