@@ -146,7 +146,6 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._batch = self._make_batch(1)
         self._b = np.zeros(N_JOINTS)
         self._renderer: Any = None
-        self._episode_scenario = self.scenario
 
     def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
         """Action and observation space of one episode (a derived env may change them)."""
@@ -169,7 +168,6 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         episode = scenario.sample(self.np_random, self.dt)
         noise_seed = int(self.np_random.integers(2**63))
         obs, f = self._batch.load(_ROW0, [episode], [noise_seed], [round(scenario.duration / self.dt)])
-        self._episode_scenario = scenario
         self._b = episode.plant.b[0].copy()
         self._b.setflags(write=False)
         err = self._batch.error(_ROW0)[0]

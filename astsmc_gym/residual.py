@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from astsmc_gym.core import ArmBatch, StepResult
-from astsmc_gym.params import N_JOINTS, U_MAX
+from astsmc_gym.params import N_JOINTS
 from baselines.base import BatchedPolicy, split_observation
 from baselines.smc import ASTSMC
 
@@ -248,6 +248,3 @@ class ResidualAgentPolicy(BatchedPolicy):
         u = u_base + a_held * self.limit_v
         self.last = {"u": u, "u_base": u_base, "residual": a_held * self.limit_v}
         return u, (z, b_hat, u_base, a_held, count + 1)
-
-
-U_MAX_DEFAULT = U_MAX
