@@ -189,3 +189,11 @@ def test_a_residual_model_without_its_config_is_refused(smoke, tmp_path):
     shutil.copy(smoke / "best_model.zip", lonely)
     with pytest.raises(ValueError, match=r"no config\.yml beside it"):
         make_policy(f"residual:{lonely}")
+
+
+def test_training_figures(smoke, tmp_path):
+    from eval.training_figures import main as figures
+
+    figures([str(smoke), "--out", str(tmp_path)])
+    for name in ("learning_curve.png", "tracking_residual.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"

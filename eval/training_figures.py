@@ -1,0 +1,101 @@
+"""Figures of a training run: the learning curve and ASTSMC against ASTSMC + residual.
+
+Run: ``python -m eval.training_figures RUN_DIR [--out DIR] [--seed SEED]``. Writes
+``learning_curve.png`` (validation RMS [deg] against agent steps, from the run's
+``validation.json``, with ASTSMC's level on the same validation suite drawn) and
+``tracking_residual.png`` (the three joints on one ``randomized-test`` episode, ASTSMC alone
+and with the run's best agent).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from astsmc_gym import metrics
+from astsmc_gym.evaluation import rollout
+from astsmc_gym.suites import VALIDATION_SUITE, get_suite, load_suite
+from baselines.registry import load_residual_agent
+from baselines.smc import ASTSMC
+from eval.io import write_with
+
+__all__ = ["learning_curve", "main", "tracking_comparison"]
+
+
+def learning_curve(run: Path, path: Path) -> None:
+    """Validation RMS against agent steps, with ASTSMC's level."""
+    import matplotlib.pyplot as plt
+
+    curve = json.loads((run / "validation.json").read_text())["curve"]
+    n = len(curve)
+    suite = load_suite(VALIDATION_SUITE)
+    episodes = suite.head(min(suite.episodes, 16))
+    astsmc = float(metrics.rms_score(rollout(ASTSMC(), episodes.scenario, episodes.seeds).error).mean())
+    steps = np.array([p["timesteps"] for p in curve])
+    rms = np.array([p["rms_deg"] for p in curve])
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(steps, rms, "o-", color="tab:red", label="ASTSMC + residual (validation)")
+    ax.axhline(astsmc, color="tab:blue", ls="--", label="ASTSMC alone")
+    ax.set_xlabel("agent steps (decisions of 10 ms)")
+    ax.set_ylabel("RMS tracking error [deg]")
+    ax.set_title(f"Learning curve, {run.name} ({n} validations of {episodes.episodes} episodes)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
+
+
+def tracking_comparison(model: Path, path: Path, seed: int | None = None) -> None:
+    """One randomized-test episode: ASTSMC alone against ASTSMC + the residual agent."""
+    import matplotlib.pyplot as plt
+
+    suite = get_suite("randomized-test")
+    seed = suite.seeds[0] if seed is None else seed
+    base = rollout(ASTSMC(), suite.scenario, [seed], record=True)
+    res = rollout(load_residual_agent(model), suite.scenario, [seed], record=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for j, ax in enumerate(axes):
+        ax.plot(base.time, base.theta_ref[0, :, j], "k--", lw=1.0, label="reference")
+        ax.plot(
+            base.time, base.theta[0, :, j], color="tab:blue", lw=1.1, label=f"ASTSMC (RMS {base.rms()[0, j]:.2f} deg)"
+        )
+        ax.plot(
+            res.time,
+            res.theta[0, :, j],
+            color="tab:red",
+            lw=1.1,
+            label=f"ASTSMC + residual (RMS {res.rms()[0, j]:.2f} deg)",
+        )
+        ax.set_ylabel(f"theta_{j + 1} [deg]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"randomized-test, seed {seed}")
+    fig.tight_layout()
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    p = argparse.ArgumentParser(description="Figures of a training run.")
+    p.add_argument("run", help="the run's folder (written by astsmc-train)")
+    p.add_argument("--out", help="output folder (default: the run's folder)")
+    p.add_argument("--seed", type=int, help="randomized-test seed of the tracking figure (default: its first)")
+    args = p.parse_args(argv)
+    run = Path(args.run)
+    out = Path(args.out) if args.out else run
+    learning_curve(run, out / "learning_curve.png")
+    tracking_comparison(run / "best_model.zip", out / "tracking_residual.png", args.seed)
+    print(f"wrote {out / 'learning_curve.png'} and {out / 'tracking_residual.png'}")
+
+
+if __name__ == "__main__":
+    main()
