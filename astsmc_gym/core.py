@@ -117,7 +117,9 @@ class ArmBatch:
         self.state[3] = 1.0
         self.ref_buf = np.zeros((n, 9))  # theta_ref [deg], theta_ref_d [deg/s], theta_ref_dd [deg/s^2]
         self.now = 0  # global period counter
-        self.origin = np.zeros(n, dtype=np.int64)  # global period of each episode's t = 0
+        # per episode: global period of its t = 0, and its length in periods (views of one array)
+        self._meta = np.zeros((n, 2), dtype=np.int64)
+        self.origin = self._meta[:, 0]
         self.ref = ReferenceBatch(n, self.dt)
         ones = np.ones((n, N_JOINTS))
         self.disc = Discretization.from_params(
@@ -135,7 +137,8 @@ class ArmBatch:
             self.dt,
         )
         self._noise_rngs: list[np.random.Generator | None] = [None] * n
-        self.limit = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)  # periods of each episode
+        self.limit = self._meta[:, 1]
+        self.limit[:] = np.iinfo(np.int64).max
         self._arg0 = np.zeros((n, N_JOINTS))  # theta_d / v_F at the period's start, for the friction
 
     @property
@@ -194,7 +197,7 @@ class ArmBatch:
         u, f, z0, z1 = plant.predict(self.state, action, self.u_max, self.disc, self._arg0)
         self.now += 1
         self.ref.update(self.now, self.ref_buf)
-        obs, reward, failed, truncated, time, error = _finish(
+        obs, out, flags = _finish(
             self.state,
             self.disc.corr,
             z0,
@@ -203,12 +206,10 @@ class ArmBatch:
             self.disc.inv_width,
             self._arg0,
             self.now,
-            self.origin,
-            self.limit,
+            self._meta,
             self.dt,
-            _REWARD_FACTOR,
-            ENVELOPE_DEG,
         )
+        error, reward, time, failed, truncated = out[:, 0:3], out[:, 3], out[:, 4], flags[:, 0], flags[:, 1]
         if self._noisy:
             obs = self._add_noise(obs, np.arange(self.n))
         return StepResult(obs, reward, failed, truncated, time, error, u, f)
@@ -241,35 +242,31 @@ def _finish(
     inv_width: np.ndarray,
     arg0: np.ndarray,
     now: int,
-    origin: np.ndarray,
-    limit: np.ndarray,
+    meta: np.ndarray,
     dt: float,
-    reward_factor: float,
-    envelope: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
-    """Complete the period (:func:`plant.correct_element`), then error, reward, failure,
-    truncation, time and float32 observation from the true state, in one pass; failed rows
-    are clamped to finite values so that no NaN or inf reaches an observation. Leaves the
-    friction's argument theta_d / v_F for the next period in ``arg0``.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Complete the period (:func:`plant.correct_element`), then the float32 observation, and
+    per episode error (3), reward and time in ``out`` ``(n, 5)`` and failure and truncation in
+    ``flags`` ``(n, 2)``, in one pass (three allocations, whatever n). Failed rows are clamped
+    to finite values so that no NaN or inf reaches an observation. Leaves the friction's
+    argument theta_d / v_F for the next period in ``arg0``. ``meta`` holds each episode's
+    origin and length [periods].
     """
     n = ref.shape[0]
     obs = np.empty((n, 15), dtype=np.float32)
-    reward = np.empty(n)
-    failed = np.zeros(n, dtype=np.bool_)
-    truncated = np.empty(n, dtype=np.bool_)
-    time = np.empty(n)
-    error = np.empty((n, 3))
+    out = np.empty((n, 5))
+    flags = np.zeros((n, 2), dtype=np.bool_)
     for i in range(n):
         sq = 0.0
         for j in range(3):
             plant.correct_element(state, kc, z0, z1, i, j)
             e = ref[i, j] - state[0, i, j]
-            error[i, j] = e
+            out[i, j] = e
             sq += e * e
-            if not abs(state[0, i, j]) <= envelope or not abs(state[1, i, j]) < np.inf:
-                failed[i] = True
-        reward[i] = sq * reward_factor
-        if failed[i]:
+            if not abs(state[0, i, j]) <= ENVELOPE_DEG or not abs(state[1, i, j]) < np.inf:
+                flags[i, 0] = True
+        out[i, 3] = sq * _REWARD_FACTOR
+        if flags[i, 0]:
             for r in range(2):
                 for j in range(3):
                     v = state[r, i, j]
@@ -280,7 +277,7 @@ def _finish(
             obs[i, 9 + j] = state[0, i, j]
             obs[i, 12 + j] = state[1, i, j]
             arg0[i, j] = state[1, i, j] * inv_width[i, j]
-        k = now - origin[i]
-        truncated[i] = k >= limit[i] and not failed[i]
-        time[i] = k * dt
-    return obs, reward, failed, truncated, time, error
+        k = now - meta[i, 0]
+        flags[i, 1] = k >= meta[i, 1] and not flags[i, 0]
+        out[i, 4] = k * dt
+    return obs, out, flags

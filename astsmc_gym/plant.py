@@ -266,21 +266,21 @@ def predict(
     ``arg0`` may pass ``theta_d * inv_width`` when the caller already has it.
     """
     z0 = np.tanh(state[1] * d.inv_width if arg0 is None else arg0)  # numpy's SIMD tanh, same for every element
-    u, f, arg = _predict(state, action, float(u_max), d.coef, d.corr, z0)
-    return u, f, z0, np.tanh(arg)
+    out = _predict(state, action, float(u_max), d.coef, d.corr, z0)
+    return out[0], out[1], z0, np.tanh(out[2])
 
 
 @numba.njit(cache=True, nogil=True)
 def _predict(
     state: np.ndarray, action: np.ndarray, u_max: float, k: np.ndarray, kc: np.ndarray, z0: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+) -> np.ndarray:  # pragma: no cover - compiled
     """Exact step with the forcing held at its start value (the ETD2RK predictor); rotates
-    the vibration's phase. Returns u, f and the friction's argument at the predicted rate.
+    the vibration's phase. Returns ``(3, n, 3)``: u, f and the friction's argument at the
+    predicted rate.
     """
     n = action.shape[0]
-    u_out = np.empty((n, 3))
-    f_out = np.empty((n, 3))
-    arg = np.empty((n, 3))
+    out = np.empty((3, n, 3))  # u, f, arg in one allocation
+    u_out, f_out, arg = out[0], out[1], out[2]
     for i in range(n):
         for j in range(3):
             c = k[i, j]
@@ -296,7 +296,7 @@ def _predict(
             arg[i, j] = om1 * c[15]
             u_out[i, j] = u
             f_out[i, j] = c[13] * om + c[14] * ws + q0
-    return u_out, f_out, arg
+    return out
 
 
 @numba.njit(cache=True, inline="always")
