@@ -197,3 +197,23 @@ def test_training_figures(smoke, tmp_path):
     figures([str(smoke), "--out", str(tmp_path)])
     for name in ("learning_curve.png", "tracking_residual.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_resume_skips_a_checkpoint_cut_by_the_kill(smoke, tmp_path, capsys):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(smoke, run)
+    buffers = sorted(
+        (run / "checkpoints").glob("model_replay_buffer_*_steps.pkl"), key=lambda p: int(p.name.split("_")[3])
+    )
+    assert len(buffers) >= 2
+    newest = buffers[-1]
+    newest.write_bytes(newest.read_bytes()[: len(newest.read_bytes()) // 2])  # as a SIGKILL mid-write leaves it
+    config = yaml.safe_load((run / "config.yml").read_text())
+    config["n_timesteps"] += 200
+    (run / "config.yml").write_text(yaml.safe_dump(config))
+    assert main(["--out", str(run), "--resume", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert f"skipping checkpoint {newest.name.replace('_replay_buffer', '').replace('.pkl', '.zip')}" in err
+    assert "resuming from " + buffers[-2].name.replace("_replay_buffer", "").replace(".pkl", ".zip") in err

@@ -81,18 +81,33 @@ def _sb3_arguments(algo: str) -> list[str]:
     return [p for p in inspect.signature(ALGORITHMS[algo].__init__).parameters if p not in ("self", "env", "policy")]
 
 
-def _latest_checkpoint(folder: Path, off_policy: bool) -> tuple[Path, Path | None] | None:
-    """The newest checkpoint whose files are complete (a SIGKILL may have cut the last one)."""
+def _checkpoints(folder: Path, off_policy: bool) -> list[tuple[Path, Path | None]]:
+    """The checkpoints whose files are all there, newest first."""
     found = []
     for z in folder.glob("model_*_steps.zip"):
         m = re.fullmatch(r"model_(\d+)_steps\.zip", z.name)
         if m:
             found.append((int(m.group(1)), z))
+    out = []
     for steps, z in sorted(found, reverse=True):
         buf = folder / f"model_replay_buffer_{steps}_steps.pkl"
-        if not zipfile.is_zipfile(z) or (off_policy and not buf.exists()):
+        if zipfile.is_zipfile(z) and (buf.exists() or not off_policy):
+            out.append((z, buf if off_policy else None))
+    return out
+
+
+def _load_checkpoint(cls: Any, folder: Path, off_policy: bool, env: Any, tb: str) -> Any:
+    """The newest checkpoint that loads whole (a SIGKILL may have cut the last one's files)."""
+    for model_path, buffer_path in _checkpoints(folder, off_policy):
+        try:
+            model = cls.load(model_path, env=env, device="cpu", tensorboard_log=tb)  # our own, trusted file
+            if buffer_path is not None:
+                model.load_replay_buffer(buffer_path)
+        except Exception as e:  # a truncated zip or pickle: fall back to the one before
+            print(f"skipping checkpoint {model_path.name}: {type(e).__name__}: {e}", file=sys.stderr)
             continue
-        return z, (buf if off_policy else None)
+        print(f"resuming from {model_path.name} at {model.num_timesteps} steps", file=sys.stderr)
+        return model
     return None
 
 
@@ -114,8 +129,12 @@ def train(args: argparse.Namespace, command: str) -> Path:
     if args.resume and not (out / "config.yml").exists():
         raise ValueError(f"--resume: {str(out)!r} holds no run to resume (no config.yml)")
     out.mkdir(parents=True, exist_ok=True)
-    if args.resume:
+    if args.resume:  # the run's own settings, whatever the flags say now
         params = yaml.safe_load((out / "config.yml").read_text())
+        saved = yaml.safe_load((out / "args.yml").read_text()) if (out / "args.yml").exists() else {}
+        for key in ("algo", "seed", "no_base"):
+            if key in saved:
+                setattr(args, key, saved[key])
     else:
         params = load_hyperparams(args.algo, args.config)
         if args.timesteps is not None:
@@ -138,13 +157,13 @@ def train(args: argparse.Namespace, command: str) -> Path:
     kwargs = {k: v for k, v in params.items() if k not in EXTRA_KEYS}
     if params.get("noise_type") == "normal":
         kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * 3, sigma=[float(params["noise_std"])] * 3)
-    ckpt = _latest_checkpoint(out / "checkpoints", off_policy=args.algo != "ppo") if args.resume else None
-    if ckpt is not None:
-        model = cls.load(ckpt[0], env=env, device="cpu", tensorboard_log=str(out / "tb"))  # our own, trusted file
-        if ckpt[1] is not None:
-            model.load_replay_buffer(ckpt[1])
-        print(f"resuming from {ckpt[0].name} at {model.num_timesteps} steps", file=sys.stderr)
-    else:
+    model = None
+    if args.resume:
+        model = _load_checkpoint(cls, out / "checkpoints", args.algo != "ppo", env, str(out / "tb"))
+    resumed = model is not None
+    if args.resume and not resumed:
+        print("no complete checkpoint to resume from: starting this run from scratch", file=sys.stderr)
+    if model is None:
         model = cls(
             params["policy"], env, seed=args.seed, device="cpu", tensorboard_log=str(out / "tb"), verbose=0, **kwargs
         )
@@ -171,7 +190,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
         remaining,
         callback=callbacks,
         progress_bar=not args.no_progress,
-        reset_num_timesteps=ckpt is None,
+        reset_num_timesteps=not resumed,
         tb_log_name="run",
     )
     wall = time.perf_counter() - t0
