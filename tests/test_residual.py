@@ -173,3 +173,11 @@ def test_bad_actions_raise_value_error():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="finite"):
         env.unwrapped.step(np.array([np.nan, 0.0, 0.0]))
+
+
+def test_residual_probe_runs(capsys):
+    from eval.residual_probe import main
+
+    main(["--episodes", "1"])
+    out = capsys.readouterr().out
+    assert out.count("RMS") == 4 and "kappa 0" in out
