@@ -144,8 +144,7 @@ COEF_NAMES = (
     "p10",
     "p11",
     "s1",
-    "c1",
-    "g10",  # rate row
+    "c1",  # rate row (its forcing coefficient g10 equals p01: see Discretization)
     "cos",
     "sin",  # rotation of the vibration's phase over one period
     "a",
@@ -161,13 +160,16 @@ CORR_NAMES = ("neg_friction", "g01", "g11")  # -F [deg/s^2]; response to a forci
 class Discretization:
     """Exact one-period maps of a batch for a control period ``dt`` [s].
 
-    ``coef`` has shape ``(n, 3, 16)`` and ``corr`` ``(n, 3, 3)`` (one joint's coefficients
+    ``coef`` has shape ``(n, 3, 15)`` and ``corr`` ``(n, 3, 3)`` (one joint's coefficients
     side by side in memory), named by :data:`COEF_NAMES` and :data:`CORR_NAMES`;
     ``inv_width`` = 1 / v_F [s/deg] is also kept apart, contiguous. Over one period, with
     ``g_k`` the forcing at its start and ``dg = g_{k+1} - g_k`` [deg/s^2]::
 
         theta_next   = p00 theta + p01 theta_d + s0 w_s + c0 w_c + g00 g_k + g01 dg
-        theta_d_next = p10 theta + p11 theta_d + s1 w_s + c1 w_c + g10 g_k + g11 dg
+        theta_d_next = p10 theta + p11 theta_d + s1 w_s + c1 w_c + p01 g_k + g11 dg
+
+    (The rate's response to a constant forcing, g10 = int_0^h [e^{Ls}]_11 ds, equals p01 =
+    [e^{Lh}]_01, since d/dt [e^{Lt}]_01 = [e^{Lt}]_11: one coefficient fewer to stream.)
         w_s_next = cos w_s + sin w_c,   w_c_next = cos w_c - sin w_s     (of omega h)
     """
 
@@ -210,7 +212,6 @@ class Discretization:
             "p11": e[..., 1, 1],
             "s1": e[..., 1, 2],
             "c1": e[..., 1, 3],
-            "g10": e[..., 1, 4],
             "cos": e[..., 2, 2],
             "sin": e[..., 2, 3],
             "a": p.a,
@@ -263,11 +264,15 @@ def predict(
     """The first half of :func:`step`: the exact step with the forcing held (ETD2RK's
     predictor), in place. Returns ``(u, f, z0, z1)``; :func:`correct_element` over every
     element with ``z0, z1`` completes the step (a caller may fuse that loop with its own).
-    ``arg0`` may pass ``theta_d * inv_width`` when the caller already has it.
+    ``arg0`` may pass ``theta_d * inv_width`` when the caller already has it; it is then
+    overwritten by its tanh (the z0 returned), saving an array per period.
     """
-    z0 = np.tanh(state[1] * d.inv_width if arg0 is None else arg0)  # numpy's SIMD tanh, same for every element
+    if arg0 is None:
+        z0 = np.tanh(state[1] * d.inv_width)  # numpy's SIMD tanh: one algorithm for every element
+    else:
+        z0 = np.tanh(arg0, out=arg0)  # in place: the caller's buffer now holds z0
     out = _predict(state, action, float(u_max), d.coef, d.corr, z0)
-    return out[0], out[1], z0, np.tanh(out[2])
+    return out[0], out[1], z0, np.tanh(out[2], out=out[2])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -287,15 +292,15 @@ def _predict(
             u = min(max(np.float64(action[i, j]), -u_max), u_max)
             th, om, ws, wc = state[0, i, j], state[1, i, j], state[2, i, j], state[3, i, j]
             q0 = kc[i, j, 0] * z0[i, j]
-            g = c[12] * u + q0
-            om1 = c[5] * th + c[6] * om + c[7] * ws + c[8] * wc + c[9] * g
+            g = c[11] * u + q0
+            om1 = c[5] * th + c[6] * om + c[7] * ws + c[8] * wc + c[1] * g
             state[0, i, j] = c[0] * th + c[1] * om + c[2] * ws + c[3] * wc + c[4] * g
             state[1, i, j] = om1
-            state[2, i, j] = c[10] * ws + c[11] * wc
-            state[3, i, j] = c[10] * wc - c[11] * ws
-            arg[i, j] = om1 * c[15]
+            state[2, i, j] = c[9] * ws + c[10] * wc
+            state[3, i, j] = c[9] * wc - c[10] * ws
+            arg[i, j] = om1 * c[14]
             u_out[i, j] = u
-            f_out[i, j] = c[13] * om + c[14] * ws + q0
+            f_out[i, j] = c[12] * om + c[13] * ws + q0
     return out
 
 
