@@ -241,7 +241,9 @@ def main(argv: list[str] | None = None) -> int:
         default=DEFAULT_POLICIES,
         help=f"built-in names {DEFAULT_POLICIES}, sb3:PATH.zip[:ALGO] or module:attribute",
     )
-    p.add_argument("--suites", nargs="+", default=list(SUITES), help=f"suite names {list(SUITES)} or YAML/JSON paths")
+    p.add_argument(
+        "--suites", "--suite", nargs="+", default=list(SUITES), help=f"suite names {list(SUITES)} or YAML/JSON paths"
+    )
     p.add_argument("--episodes", type=int, help="use only the first N episodes of each suite")
     p.add_argument("--out", default="out/leaderboard", help="output folder (default: out/leaderboard)")
     p.add_argument("--root-md", help="also write this Markdown file (e.g. LEADERBOARD.md)")

@@ -152,7 +152,7 @@ def test_non_model_and_truncated_files_give_one_line(content, tmp_path, capsys):
 def test_bad_suite_files_are_rejected_naming_the_key(text, message, tmp_path, capsys):
     path = tmp_path / "bad-suite.yaml"
     path.write_text(text)
-    status = leaderboard.main(["--suites", str(path), "--out", str(tmp_path / "o"), "--no-progress"])
+    status = leaderboard.main(["--suite", str(path), "--out", str(tmp_path / "o"), "--no-progress"])
     err = capsys.readouterr().err.strip()
     assert status == 2 and message in err and "bad-suite.yaml" in err
 
