@@ -217,3 +217,19 @@ def test_resume_skips_a_checkpoint_cut_by_the_kill(smoke, tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"skipping checkpoint {newest.name.replace('_replay_buffer', '').replace('.pkl', '.zip')}" in err
     assert "resuming from " + buffers[-2].name.replace("_replay_buffer", "").replace(".pkl", ".zip") in err
+
+
+def test_shipped_models_load_and_act():
+    import gymnasium as gym
+
+    import astsmc_gym  # noqa: F401
+    from baselines.registry import make_policy, shipped_models
+
+    assert "sac-pure" in shipped_models()
+    for name, path in shipped_models().items():
+        for f in ("config.yml", "command.txt"):
+            assert (path.parent / f).exists(), (name, f)
+        policy = make_policy(name)
+        obs, _ = gym.make("ThreeDofArm-v0").reset(seed=1_000_000)
+        action, _ = policy.predict(obs)
+        assert action.shape == (3,) and np.all(np.isfinite(action)) and np.all(np.abs(action) <= 10.0)
