@@ -37,8 +37,8 @@ from typing import Any
 import numpy as np
 
 from astsmc_gym.core import ArmBatch, StepResult
-from astsmc_gym.params import N_JOINTS
-from baselines.base import BatchedPolicy, split_observation
+from astsmc_gym.params import N_JOINTS, U_MAX
+from baselines.base import BatchedPolicy, Observation, split_observation
 from baselines.smc import ASTSMC
 
 __all__ = [
@@ -47,6 +47,8 @@ __all__ = [
     "RESIDUAL_OBS_SIZE",
     "ResidualAgentPolicy",
     "ResidualBatch",
+    "base_command",
+    "default_residual_limit",
     "residual_features",
 ]
 
@@ -55,6 +57,26 @@ RESIDUAL_LIMIT = 3.0  #: volts of a full-scale residual action [V]
 RESIDUAL_OBS_SIZE = 33
 FEATURE_CLIP = 10.0
 _SCALES = np.repeat([10.0, 100.0, 45.0, 100.0, 1000.0, 100.0, 100.0, 1000.0, 300.0, 10.0, 1.0], N_JOINTS)
+
+
+def default_residual_limit(base: bool, u_max: float = U_MAX) -> float:
+    """Volts of a full-scale action when none is given: :data:`RESIDUAL_LIMIT` on top of
+    ASTSMC, the whole actuator range ``u_max`` [V] without it.
+    """
+    return RESIDUAL_LIMIT if base else float(u_max)
+
+
+def base_command(controller: ASTSMC | None, obs: Observation, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, Any]:
+    """ASTSMC's command for one period [V], rounded to float32 as a policy of the base env
+    sends it, and its next state; zeros (and the state unchanged) without a controller.
+
+    Calls the control law directly: the residual batch and :class:`ResidualAgentPolicy` run it
+    every control period, where ``predict``'s input checks and state copies are not needed.
+    """
+    if controller is None:
+        return np.zeros_like(obs.theta), state
+    u, next_state = controller.control(obs, state)
+    return u.astype(np.float32).astype(np.float64), next_state
 
 
 def residual_features(
@@ -96,11 +118,11 @@ class ResidualBatch:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
         self.n, self.dt, self.u_max = n, self.arm.dt, self.arm.u_max
         self.period, self.limit_v, self.rate_penalty = decision_period, residual_limit, rate_penalty
-        self.controller = ASTSMC(dt=dt) if base else None
-        self._slope = ASTSMC().slope
+        self._astsmc = ASTSMC(dt=dt)  # its slope and initial state serve even when it is off
+        self.controller = self._astsmc if base else None
+        self._slope = self._astsmc.slope
         self._obs = np.zeros((n, 15), dtype=np.float32)
-        z0, b0 = ASTSMC(dt=dt).initial_state(n)
-        self._state = (z0, b0)
+        self._state = self._astsmc.initial_state(n)
         self._u_prev = np.zeros((n, N_JOINTS))
         self._a_prev = np.zeros((n, N_JOINTS))
 
@@ -150,7 +172,7 @@ class ResidualBatch:
             raise ValueError(f"decision_period: {self.period} periods must divide the episode's {limits[0]} periods")
         obs, f = self.arm.load(rows, episodes, noise_seeds, limits)
         self._obs[rows] = obs
-        fresh_z, fresh_b = ASTSMC(dt=self.dt).initial_state(len(rows))
+        fresh_z, fresh_b = self._astsmc.initial_state(len(rows))
         self._state[0][rows], self._state[1][rows] = fresh_z, fresh_b
         self._u_prev[rows] = 0.0
         self._a_prev[rows] = 0.0
@@ -173,11 +195,7 @@ class ResidualBatch:
         res = None
         for k in range(p):
             error_trace[:, k] = self.arm.error()
-            if self.controller is not None:
-                act, state = self.controller.predict(obs, state=state)
-                u_base = act.astype(np.float64)
-            else:
-                u_base = np.zeros((n, N_JOINTS))
+            u_base, state = base_command(self.controller, split_observation(obs), state)
             # the command as a policy of the base env sends it: float32 (so the two agree bit for bit)
             res = self.arm.step((u_base + residual).astype(np.float32))
             u_trace[:, k] = res.u
@@ -220,12 +238,13 @@ class ResidualAgentPolicy(BatchedPolicy):
     ) -> None:
         super().__init__(dt=dt)
         self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
-        self.controller = ASTSMC(dt=dt) if base else None
-        self._slope = ASTSMC().slope
+        self._astsmc = ASTSMC(dt=dt)
+        self.controller = self._astsmc if base else None
+        self._slope = self._astsmc.slope
 
     def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
         """ASTSMC's (z, b_hat), the last command, the held action and the period counter."""
-        z, b_hat = ASTSMC(dt=self.dt).initial_state(n)
+        z, b_hat = self._astsmc.initial_state(n)
         return z, b_hat, np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS))
 
     def control(self, obs: Any, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
@@ -240,11 +259,7 @@ class ResidualAgentPolicy(BatchedPolicy):
             )
             a, _ = self.agent.predict(feats, deterministic=True)
             a_held[decide] = np.clip(np.asarray(a, dtype=np.float64).reshape(-1, N_JOINTS), -1.0, 1.0)
-        if self.controller is not None:
-            act, (z, b_hat) = self.controller.predict(raw.astype(np.float32), state=(z, b_hat))
-            u_base = act.astype(np.float64)
-        else:
-            u_base = np.zeros_like(a_held)
+        u_base, (z, b_hat) = base_command(self.controller, obs, (z, b_hat))
         u = u_base + a_held * self.limit_v
         self.last = {"u": u, "u_base": u_base, "residual": a_held * self.limit_v}
         return u, (z, b_hat, u_base, a_held, count + 1)

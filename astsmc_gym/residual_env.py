@@ -26,7 +26,13 @@ from gymnasium import spaces
 
 from astsmc_gym.env import ThreeDofArmEnv
 from astsmc_gym.params import DT, N_JOINTS, U_MAX
-from astsmc_gym.residual import DECISION_PERIOD, FEATURE_CLIP, RESIDUAL_LIMIT, RESIDUAL_OBS_SIZE, ResidualBatch
+from astsmc_gym.residual import (
+    DECISION_PERIOD,
+    FEATURE_CLIP,
+    RESIDUAL_OBS_SIZE,
+    ResidualBatch,
+    default_residual_limit,
+)
 from astsmc_gym.scenarios import Scenario
 from astsmc_gym.vector_env import ThreeDofArmVectorEnv
 
@@ -40,7 +46,7 @@ def _residual_settings(
         raise ValueError(f"decision_period: expected a positive number of control periods, got {decision_period!r}")
     if not isinstance(base, bool):
         raise ValueError(f"base: expected True (ASTSMC inside) or False, got {base!r}")
-    limit = (u_max if not base else RESIDUAL_LIMIT) if residual_limit is None else residual_limit
+    limit = default_residual_limit(base, u_max) if residual_limit is None else residual_limit
     for name, v in (("residual_limit", limit), ("rate_penalty", rate_penalty)):
         if not (isinstance(v, int | float | np.floating) and np.isfinite(v) and v >= 0):
             raise ValueError(f"{name}: expected a non-negative number, got {v!r}")

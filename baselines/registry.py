@@ -62,7 +62,7 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     """
     import yaml
 
-    from astsmc_gym.residual import DECISION_PERIOD, RESIDUAL_LIMIT, ResidualAgentPolicy
+    from astsmc_gym.residual import DECISION_PERIOD, ResidualAgentPolicy, default_residual_limit
     from eval.models import load_sb3_policy
 
     p = Path(path)
@@ -76,7 +76,7 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     env = dict(cfg.get("env_kwargs") or {})
     base = bool(env.get("base", True))
     limit = env.get("residual_limit")
-    limit = (RESIDUAL_LIMIT if base else 10.0) if limit is None else float(limit)
+    limit = default_residual_limit(base) if limit is None else float(limit)
     agent = load_sb3_policy(p)
     return ResidualAgentPolicy(agent, int(env.get("decision_period", DECISION_PERIOD)), limit, base, dt=dt)
 
