@@ -48,6 +48,7 @@ __all__ = [
     "ResidualAgentPolicy",
     "ResidualBatch",
     "base_command",
+    "base_controller",
     "default_residual_limit",
     "residual_features",
 ]
@@ -64,6 +65,13 @@ def default_residual_limit(base: bool, u_max: float = U_MAX) -> float:
     ASTSMC, the whole actuator range ``u_max`` [V] without it.
     """
     return RESIDUAL_LIMIT if base else float(u_max)
+
+
+def base_controller(dt: float, kappa: float | None = None) -> ASTSMC:
+    """The ASTSMC inside the residual env: Table 1's gains, with the adaptation gain ``kappa``
+    replaced when one is given (``db_hat/dt = -kappa theta_d s``, theta_d and s in deg/s).
+    """
+    return ASTSMC(dt=dt) if kappa is None else ASTSMC(dt=dt, kappa=kappa)
 
 
 def base_command(controller: ASTSMC | None, obs: Observation, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, Any]:
@@ -102,6 +110,7 @@ class ResidualBatch:
         residual_limit: volts of a full-scale action [V].
         base: run ASTSMC (Table 1's gains) inside; False switches it off.
         rate_penalty: weight of the penalty on the action's change per decision.
+        base_kappa: adaptation gain of the ASTSMC inside (None: Table 1's).
     """
 
     def __init__(
@@ -114,11 +123,12 @@ class ResidualBatch:
         residual_limit: float = RESIDUAL_LIMIT,
         base: bool = True,
         rate_penalty: float = 0.0,
+        base_kappa: float | None = None,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
         self.n, self.dt, self.u_max = n, self.arm.dt, self.arm.u_max
         self.period, self.limit_v, self.rate_penalty = decision_period, residual_limit, rate_penalty
-        self._astsmc = ASTSMC(dt=dt)  # its slope and initial state serve even when it is off
+        self._astsmc = base_controller(dt, base_kappa)  # its slope and initial state serve even when it is off
         self.controller = self._astsmc if base else None
         self._slope = self._astsmc.slope
         self._obs = np.zeros((n, 15), dtype=np.float32)
@@ -235,10 +245,11 @@ class ResidualAgentPolicy(BatchedPolicy):
         residual_limit: float = RESIDUAL_LIMIT,
         base: bool = True,
         dt: float = 1e-3,
+        base_kappa: float | None = None,
     ) -> None:
         super().__init__(dt=dt)
         self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
-        self._astsmc = ASTSMC(dt=dt)
+        self._astsmc = base_controller(dt, base_kappa)
         self.controller = self._astsmc if base else None
         self._slope = self._astsmc.slope
 

@@ -9,7 +9,9 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
 * ``residual_limit``: volts of a full-scale action (default 3 V, see the README);
 * ``base``: True runs ASTSMC inside; False switches it off (pure RL, ``residual_limit``
   then defaults to ``u_max``);
-* ``rate_penalty``: weight of the penalty on the action's change per decision (default 0).
+* ``rate_penalty``: weight of the penalty on the action's change per decision (default 0);
+* ``base_kappa``: the adaptation gain kappa of the ASTSMC inside (default None: Table 1's 2;
+  see the README for why a residual needs a slower adaptation).
 
 Action: ``Box(-1, 1, (3,), float32)``; beyond the bounds it is clipped. A zero action
 reproduces ASTSMC exactly.
@@ -40,17 +42,21 @@ __all__ = ["ThreeDofArmResidualEnv", "ThreeDofArmResidualVectorEnv"]
 
 
 def _residual_settings(
-    decision_period: Any, residual_limit: Any, base: Any, rate_penalty: Any, u_max: float
-) -> tuple[int, float, bool, float]:
+    decision_period: Any, residual_limit: Any, base: Any, rate_penalty: Any, u_max: float, base_kappa: Any = None
+) -> tuple[int, float, bool, float, float | None]:
     if not (isinstance(decision_period, int | np.integer) and decision_period >= 1):
         raise ValueError(f"decision_period: expected a positive number of control periods, got {decision_period!r}")
     if not isinstance(base, bool):
         raise ValueError(f"base: expected True (ASTSMC inside) or False, got {base!r}")
     limit = default_residual_limit(base, u_max) if residual_limit is None else residual_limit
-    for name, v in (("residual_limit", limit), ("rate_penalty", rate_penalty)):
-        if not (isinstance(v, int | float | np.floating) and np.isfinite(v) and v >= 0):
+    checked = [("residual_limit", limit), ("rate_penalty", rate_penalty)]
+    if base_kappa is not None:
+        checked.append(("base_kappa", base_kappa))
+    for name, v in checked:
+        if not (isinstance(v, int | float | np.integer | np.floating) and np.isfinite(v) and v >= 0):
             raise ValueError(f"{name}: expected a non-negative number, got {v!r}")
-    return int(decision_period), float(limit), base, float(rate_penalty)
+    kappa = None if base_kappa is None else float(base_kappa)
+    return int(decision_period), float(limit), base, float(rate_penalty), kappa
 
 
 class _ResidualMixin:
@@ -59,7 +65,7 @@ class _ResidualMixin:
     dt: float
     u_max: float
     obs_noise: tuple[float, float]
-    _residual: tuple[int, float, bool, float]
+    _residual: tuple[int, float, bool, float, float | None]
 
     def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
         return (
@@ -68,8 +74,8 @@ class _ResidualMixin:
         )
 
     def _make_batch(self, n: int) -> ResidualBatch:
-        period, limit, base, penalty = self._residual
-        return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, period, limit, base, penalty)
+        period, limit, base, penalty, kappa = self._residual
+        return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, period, limit, base, penalty, kappa)
 
 
 class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
@@ -88,8 +94,9 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         residual_limit: float | None = None,
         base: bool = True,
         rate_penalty: float = 0.0,
+        base_kappa: float | None = None,
     ) -> None:
-        self._residual = _residual_settings(decision_period, residual_limit, base, rate_penalty, u_max)
+        self._residual = _residual_settings(decision_period, residual_limit, base, rate_penalty, u_max, base_kappa)
         super().__init__(scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise, render_mode=render_mode)
 
 
@@ -111,8 +118,9 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         residual_limit: float | None = None,
         base: bool = True,
         rate_penalty: float = 0.0,
+        base_kappa: float | None = None,
     ) -> None:
-        self._residual = _residual_settings(decision_period, residual_limit, base, rate_penalty, u_max)
+        self._residual = _residual_settings(decision_period, residual_limit, base, rate_penalty, u_max, base_kappa)
         super().__init__(
             num_envs=num_envs,
             scenario=scenario,

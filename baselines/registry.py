@@ -77,8 +77,16 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     base = bool(env.get("base", True))
     limit = env.get("residual_limit")
     limit = default_residual_limit(base) if limit is None else float(limit)
+    kappa = env.get("base_kappa")
     agent = load_sb3_policy(p)
-    return ResidualAgentPolicy(agent, int(env.get("decision_period", DECISION_PERIOD)), limit, base, dt=dt)
+    return ResidualAgentPolicy(
+        agent,
+        int(env.get("decision_period", DECISION_PERIOD)),
+        limit,
+        base,
+        dt=dt,
+        base_kappa=None if kappa is None else float(kappa),
+    )
 
 
 def make_policy(spec: str, dt: float = DT) -> Any:

@@ -1,12 +1,25 @@
-"""Probe what a residual can do on top of ASTSMC, with a hand-written (not learned) agent.
+"""Probe what a residual can do on top of ASTSMC, with hand-written (not learned) agents.
 
-The agent is bang-off: a = sign(e + lead * e_d) while that predicted error exceeds ``off``
-deg, else 0 (per joint; e, e_d read from the agent's observation). It runs through
-:class:`~astsmc_gym.residual.ResidualAgentPolicy` on validation episodes, on ASTSMC as
-specified and on ASTSMC with its adaptation switched off (kappa = 0), and prints the RMS
-[deg] and TV(u) [V/s] with the shared metric.
+Two agents, each on ASTSMC as specified (kappa = 2) and on ASTSMC with its adaptation switched
+off (kappa = 0), scored with the shared metric (RMS [deg], TV(u) [V/s]) on validation episodes:
 
-Run: ``python -m eval.residual_probe [--episodes 8] [--limit 3] [--off 3] [--lead 0.05]``.
+- bang-off: a = sign(e + lead * e_d) while that predicted error exceeds ``off`` deg, else 0
+  (per joint; e, e_d read from the agent's observation), through
+  :class:`~astsmc_gym.residual.ResidualAgentPolicy`, exactly as a trained agent acts;
+- oracle: the residual that would turn ASTSMC's command into a better controller's (PID by
+  default), r = clip(u_target - u_ASTSMC, -limit, limit) volts, computed at each decision and
+  held for the decision period like an agent's action. It knows what no agent can: the
+  target's command. If even it does not improve ASTSMC, no residual of that limit and decision
+  period will by imitating the target.
+
+Why the oracle fails with the adaptation on: near the sliding surface the adaptation closes a
+loop ds/dt ~ (b_hat - b) theta_d, db_hat/dt = -kappa theta_d s, a harmonic oscillator of
+angular frequency |theta_d| sqrt(kappa) [rad/s with theta_d in deg/s]. ASTSMC alone moves
+slowly (e decays as exp(-n t), n = 2 /s); a residual that moves the arm faster raises theta_d
+to hundreds of deg/s, and the loop's period (15 ms at 300 deg/s) falls to the decision period.
+
+Run: ``python -m eval.residual_probe [--episodes 16] [--limit 3] [--off 3] [--lead 0.05]
+[--target pid]``.
 """
 
 from __future__ import annotations
@@ -18,11 +31,13 @@ import numpy as np
 
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
-from astsmc_gym.residual import ResidualAgentPolicy
+from astsmc_gym.residual import DECISION_PERIOD, ResidualAgentPolicy, base_command
 from astsmc_gym.suites import VALIDATION_SUITE, load_suite
+from baselines.base import BatchedPolicy, Observation
+from baselines.registry import make_policy
 from baselines.smc import ASTSMC
 
-__all__ = ["BangOff", "main"]
+__all__ = ["BangOff", "OracleResidual", "main"]
 
 
 class BangOff:
@@ -37,13 +52,49 @@ class BangOff:
         return np.where(np.abs(predicted) > self.off, np.sign(predicted), 0.0).astype(np.float32), None
 
 
+class OracleResidual(BatchedPolicy):
+    """ASTSMC plus the residual that would make its command ``target``'s (see the module docstring).
+
+    Args:
+        target: a batched policy of the base env (its state runs every period).
+        residual_limit: the residual's bound [V].
+        decision_period: control periods the residual is held.
+        kappa: ASTSMC's adaptation gain (Table 1: 2).
+    """
+
+    name = "oracle-residual"
+
+    def __init__(
+        self, target: BatchedPolicy, residual_limit: float, decision_period: int = DECISION_PERIOD, kappa: float = 2.0
+    ) -> None:
+        super().__init__(dt=target.dt)
+        self.target, self.limit_v, self.period = target, float(residual_limit), int(decision_period)
+        self.controller = ASTSMC(kappa=kappa, dt=target.dt)
+
+    def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
+        """ASTSMC's (z, b_hat), the held residual [V], the period counter, then the target's state."""
+        z, b_hat = self.controller.initial_state(n)
+        return z, b_hat, np.zeros((n, 3)), np.zeros((n, 1)), *self.target.initial_state(n)
+
+    def control(self, obs: Observation, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """One control period: u = u_ASTSMC + r_held [V]."""
+        z, b_hat, held, count, *target_state = state
+        u_base, (z, b_hat) = base_command(self.controller, obs, (z, b_hat))
+        u_target, target_state = self.target.control(obs, tuple(target_state))
+        decide = count[:, 0] % self.period == 0
+        held = np.where(decide[:, None], np.clip(u_target - u_base, -self.limit_v, self.limit_v), held)
+        self.last = {"u_base": u_base, "residual": held}
+        return u_base + held, (z, b_hat, held, count + 1, *target_state)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Print the probe's table."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--episodes", type=int, default=8)
-    p.add_argument("--limit", type=float, default=3.0, help="residual limit [V]")
-    p.add_argument("--off", type=float, default=3.0, help="error below which the residual is off [deg]")
-    p.add_argument("--lead", type=float, default=0.05, help="prediction horizon of the error [s]")
+    p.add_argument("--episodes", type=int, default=16)
+    p.add_argument("--limit", type=float, default=3.0, help="bang-off residual limit [V]")
+    p.add_argument("--off", type=float, default=3.0, help="error below which the bang-off residual is off [deg]")
+    p.add_argument("--lead", type=float, default=0.05, help="bang-off prediction horizon of the error [s]")
+    p.add_argument("--target", default="pid", help="the oracle's target controller (a policy name)")
     args = p.parse_args(argv)
     suite = load_suite(VALIDATION_SUITE).head(args.episodes)
 
@@ -51,17 +102,25 @@ def main(argv: list[str] | None = None) -> None:
         r = rollout(policy, suite.scenario, suite.seeds)
         return float(metrics.rms_score(r.error).mean()), float(metrics.tv_rate(r.u, r.dt).mean())
 
-    rows = []
+    rows = [(f"{args.target} (the oracle's target)", "", "", *score(make_policy(args.target)))]
     for kappa in (2.0, 0.0):
-        residual = ResidualAgentPolicy(BangOff(args.off, args.lead), residual_limit=args.limit)
-        residual.controller = ASTSMC(kappa=kappa)
-        rows.append((f"ASTSMC (kappa {kappa:g})", *score(ASTSMC(kappa=kappa))))
-        rows.append((f"ASTSMC (kappa {kappa:g}) + bang-off residual", *score(residual)))
-    print(
-        f"{suite.episodes} validation episodes; residual limit {args.limit} V, off {args.off} deg, lead {args.lead} s"
-    )
-    for name, rms, tv in rows:
-        print(f"  {name:<42} RMS {rms:7.3f} deg   TV(u) {tv:8.1f} V/s")
+        rows.append((f"ASTSMC (kappa {kappa:g})", "", "", *score(ASTSMC(kappa=kappa))))
+        bang = ResidualAgentPolicy(BangOff(args.off, args.lead), residual_limit=args.limit)
+        bang.controller = ASTSMC(kappa=kappa)
+        rows.append(("  + bang-off residual", DECISION_PERIOD, args.limit, *score(bang)))
+        for period, limit in (
+            (DECISION_PERIOD, 3.0),
+            (DECISION_PERIOD, 10.0),
+            (DECISION_PERIOD, 20.0),
+            (1, 3.0),
+            (1, 20.0),
+        ):
+            oracle = OracleResidual(make_policy(args.target), limit, period, kappa=kappa)
+            rows.append(("  + oracle residual", period, limit, *score(oracle)))
+    print(f"{suite.episodes} validation episodes; bang-off: off {args.off} deg, lead {args.lead} s")
+    print(f"  {'policy':<34} {'decision [ms]':>13} {'limit [V]':>9} {'RMS [deg]':>10} {'TV(u) [V/s]':>12}")
+    for name, period, limit, rms, tv in rows:
+        print(f"  {name:<34} {period!s:>13} {limit!s:>9} {rms:10.3f} {tv:12.1f}")
 
 
 if __name__ == "__main__":

@@ -43,6 +43,30 @@ def episode_traces(env, seed, agent=None, steps=None):
             return np.concatenate(errs)[None], np.concatenate(us)[None]
 
 
+def test_zero_action_reproduces_the_base_with_its_own_adaptation_gain():
+    env = gym.make(RID, scenario="randomized", base_kappa=6e-4)
+    err, u = episode_traces(env, seed=3)
+    ref = rollout(ASTSMC(kappa=6e-4), "randomized", [3])
+    np.testing.assert_array_equal(err, ref.error)
+    np.testing.assert_array_equal(u, ref.u)
+    assert not np.array_equal(u, rollout(ASTSMC(), "randomized", [3]).u)  # kappa reached the controller
+
+
+def test_a_loaded_agent_rebuilds_the_base_it_was_trained_on(tmp_path):
+    sb3 = pytest.importorskip("stable_baselines3")
+    import yaml
+
+    from baselines.registry import load_residual_agent
+
+    model = sb3.SAC("MlpPolicy", gym.make(RID), policy_kwargs={"net_arch": [8]}, device="cpu")
+    model.save(tmp_path / "best_model.zip")
+    env_kwargs = {"residual_limit": 5.0, "base_kappa": 6e-4}
+    (tmp_path / "config.yml").write_text(yaml.safe_dump({"env_kwargs": env_kwargs}))
+    policy = load_residual_agent(tmp_path / "best_model.zip")
+    assert policy.limit_v == 5.0
+    assert policy.controller.kappa.tolist() == [6e-4] * 3
+
+
 @pytest.mark.parametrize("scenario", ["randomized", "paper-perturbed", "ood"])
 def test_zero_action_reproduces_astsmc_exactly(scenario):
     env = gym.make(RID, scenario=scenario)
@@ -155,6 +179,8 @@ def test_vector_env_equals_scalar_env_and_counts_decisions():
         ({"residual_limit": -1.0}, "residual_limit"),
         ({"base": "yes"}, "base"),
         ({"rate_penalty": float("nan")}, "rate_penalty"),
+        ({"base_kappa": -2.0}, "base_kappa"),
+        ({"base_kappa": "fast"}, "base_kappa"),
     ],
 )
 def test_bad_arguments_raise_value_error(kwargs, match):
@@ -175,9 +201,39 @@ def test_bad_actions_raise_value_error():
         env.unwrapped.step(np.array([np.nan, 0.0, 0.0]))
 
 
-def test_residual_probe_runs(capsys):
+def test_residual_probe_prints_its_table(capsys):
     from eval.residual_probe import main
 
     main(["--episodes", "1"])
     out = capsys.readouterr().out
-    assert out.count("RMS") == 4 and "kappa 0" in out
+    assert out.count("RMS") == 1 and out.count("oracle residual") == 10 and "ASTSMC (kappa 0)" in out
+
+
+def test_oracle_residual_bounds():
+    """With no room it is ASTSMC; with all the room, decided every period, it is its target."""
+    from baselines.registry import make_policy
+    from eval.residual_probe import OracleResidual
+
+    seeds = [900_000, 900_001]
+    none = rollout(OracleResidual(make_policy("pid"), 0.0), "randomized", seeds)
+    np.testing.assert_array_equal(none.error, rollout(ASTSMC(), "randomized", seeds).error)
+    full = rollout(OracleResidual(make_policy("pid"), 1e9, decision_period=1), "randomized", seeds)
+    target = rollout(make_policy("pid"), "randomized", seeds)
+    np.testing.assert_allclose(full.rms(), target.rms(), rtol=1e-6)
+
+
+def test_the_adaptation_is_what_stops_the_oracle():
+    """The README's finding, on 4 validation episodes: the oracle residual (PID's command, held
+    10 ms, 10 V) makes ASTSMC worse with Table 1's kappa and better with a slow adaptation.
+    """
+    from baselines.registry import make_policy
+    from eval.residual_probe import OracleResidual
+
+    seeds = list(range(900_000, 900_004))
+
+    def score(policy):
+        return float(metrics.rms_score(rollout(policy, "randomized", seeds).error).mean())
+
+    astsmc = score(ASTSMC())
+    assert score(OracleResidual(make_policy("pid"), 10.0, kappa=2.0)) > astsmc
+    assert score(OracleResidual(make_policy("pid"), 10.0, kappa=6e-4)) < 0.7 * astsmc

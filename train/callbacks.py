@@ -33,11 +33,13 @@ class ValidationCallback(BaseCallback):
         suite: the validation suite (its seeds are checked against the test range).
         out: the run's folder.
         eval_freq: agent steps (summed over sub-envs) between validations.
-        residual: (decision_period, residual_limit, base) of the training env.
+        residual: (decision_period, residual_limit, base, base_kappa) of the training env.
         dt: control period [s].
     """
 
-    def __init__(self, suite: Suite, out: Path, eval_freq: int, residual: tuple[int, float, bool], dt: float) -> None:
+    def __init__(
+        self, suite: Suite, out: Path, eval_freq: int, residual: tuple[int, float, bool, float | None], dt: float
+    ) -> None:
         super().__init__()
         check_training_seeds(suite.seeds, "validation seeds")
         self.suite, self.out, self.eval_freq, self.residual, self.dt = suite, Path(out), int(eval_freq), residual, dt
@@ -63,8 +65,8 @@ class ValidationCallback(BaseCallback):
 
     def validate(self) -> float:
         """Score the current agent, log it, and save it if it is the best so far."""
-        period, limit, base = self.residual
-        policy = ResidualAgentPolicy(self.model, period, limit, base, dt=self.dt)
+        period, limit, base, kappa = self.residual
+        policy = ResidualAgentPolicy(self.model, period, limit, base, dt=self.dt, base_kappa=kappa)
         r = rollout(policy, self.suite.scenario, self.suite.seeds, dt=self.dt)
         score = float(metrics.rms_score(r.error).mean())
         point = {

@@ -150,7 +150,8 @@ def train(args: argparse.Namespace, command: str) -> Path:
     torch.set_num_threads(max(1, args.threads))
     env_kwargs = dict(params.get("env_kwargs", {}))
     venv = ThreeDofArmResidualVectorEnv(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
-    residual = (venv._residual[0], venv._residual[1], venv._residual[2])
+    period, limit, base, _, kappa = venv._residual
+    residual = (period, limit, base, kappa)
     env = VecMonitor(NativeVecEnv(venv))
     env.seed(seeds[0])
     cls = ALGORITHMS[args.algo]
