@@ -26,7 +26,9 @@ Num    entry (per joint i = 1..3)                  unit            divided by
 
 Reward per decision: the base env's reward summed over its periods and divided by their
 number, -mean_{k,i} (e_i[k] / 10 deg)^2 (the shared RMS metric's square, up to scale), minus
-``rate_penalty * mean_i (a_i - a_prev,i)^2``. A failure adds the error's penalty held for the
+``rate_penalty * mean_i |a_i - a_prev,i|``: the residual's share of the total variation of u
+that the leaderboard reports as chattering (an absolute value, so small back-and-forth
+moves cost as much per volt as large ones). A failure adds the error's penalty held for the
 rest of the episode, as the metric counts it, so failing never pays.
 """
 
@@ -220,7 +222,7 @@ class ResidualBatch:
         self._obs, self._state, self._u_prev = obs, state, u_base
         change = a - self._a_prev
         self._a_prev = a
-        reward = reward / p - self.rate_penalty * np.mean(change * change, axis=1)
+        reward = reward / p - self.rate_penalty * np.mean(np.abs(change), axis=1)
         extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
         return StepResult(
             self.features(), reward, failed, res.truncated & ~failed, res.time, res.error, res.u, res.f, extra

@@ -2,7 +2,8 @@
 
 A policy spec is
 
-* a built-in name: ``stsmc``, ``astsmc``, ``astsmc-equal-slope``, ``pid``, ``smc``, ``zero``;
+* a built-in name: ``stsmc``, ``astsmc``, ``astsmc-equal-slope``, ``astsmc-slow-adaptation``
+  (Table 1's gains, kappa = :data:`~baselines.smc.KAPPA_RAD`), ``pid``, ``smc``, ``zero``;
 * ``sb3:PATH.zip`` or ``sb3:PATH.zip:ALGO``: a trained stable-baselines3 model of the base
   env (see :mod:`eval.models` for what loading one does and risks);
 * ``residual:PATH.zip``: an agent trained on ``ThreeDofArmResidual-v0`` by ``astsmc-train``
@@ -23,7 +24,7 @@ from typing import Any
 from astsmc_gym.params import DT
 from baselines.base import BatchedPolicy
 from baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy
-from baselines.smc import ASTSMC, STSMC
+from baselines.smc import ASTSMC, KAPPA_RAD, STSMC
 
 __all__ = ["BUILTIN", "load_residual_agent", "make_policy", "policy_label", "shipped_models"]
 
@@ -32,6 +33,7 @@ BUILTIN: dict[str, Callable[[float], BatchedPolicy]] = {
     "stsmc": lambda dt: STSMC(dt=dt),
     "astsmc": lambda dt: ASTSMC(dt=dt),
     "astsmc-equal-slope": lambda dt: ASTSMC(n=STSMC().slope, dt=dt),
+    "astsmc-slow-adaptation": lambda dt: ASTSMC(kappa=KAPPA_RAD, dt=dt),
     "pid": lambda dt: PID(dt=dt),
     "smc": lambda dt: BoundaryLayerSMC(dt=dt),
     "zero": lambda dt: ZeroPolicy(dt=dt),
@@ -50,7 +52,8 @@ def policy_label(spec: str) -> str:
     """The name a policy spec goes by in the tables."""
     if spec.startswith(("sb3:", "residual:")):
         path = Path(spec.split(":", 1)[1].split(".zip")[0])
-        return path.parent.name if path.name == "model" else path.name
+        # a run's files (astsmc-train) and a shipped model go by their folder's name
+        return path.parent.name if path.name in ("model", "best_model", "final_model") else path.name
     return spec
 
 

@@ -1,7 +1,8 @@
 """Probe what a residual can do on top of ASTSMC, with hand-written (not learned) agents.
 
-Two agents, each on ASTSMC as specified (kappa = 2) and on ASTSMC with its adaptation switched
-off (kappa = 0), scored with the shared metric (RMS [deg], TV(u) [V/s]) on validation episodes:
+Two agents, each on ASTSMC as specified (kappa = 2), with the slow adaptation of the same law
+in radians (kappa = 2 (pi/180)^2 = 6.09e-4, :data:`~baselines.smc.KAPPA_RAD`) and with its
+adaptation switched off (kappa = 0), scored with the shared metric (RMS [deg], TV(u) [V/s]) on validation episodes:
 
 - bang-off: a = sign(e + lead * e_d) while that predicted error exceeds ``off`` deg, else 0
   (per joint; e, e_d read from the agent's observation), through
@@ -35,7 +36,7 @@ from astsmc_gym.residual import DECISION_PERIOD, ResidualAgentPolicy, base_comma
 from astsmc_gym.suites import VALIDATION_SUITE, load_suite
 from baselines.base import BatchedPolicy, Observation
 from baselines.registry import make_policy
-from baselines.smc import ASTSMC
+from baselines.smc import ASTSMC, KAPPA_RAD
 
 __all__ = ["BangOff", "OracleResidual", "main"]
 
@@ -103,8 +104,8 @@ def main(argv: list[str] | None = None) -> None:
         return float(metrics.rms_score(r.error).mean()), float(metrics.tv_rate(r.u, r.dt).mean())
 
     rows = [(f"{args.target} (the oracle's target)", "", "", *score(make_policy(args.target)))]
-    for kappa in (2.0, 0.0):
-        rows.append((f"ASTSMC (kappa {kappa:g})", "", "", *score(ASTSMC(kappa=kappa))))
+    for kappa in (2.0, KAPPA_RAD, 0.0):
+        rows.append((f"ASTSMC (kappa {kappa:.3g})", "", "", *score(ASTSMC(kappa=kappa))))
         bang = ResidualAgentPolicy(BangOff(args.off, args.lead), residual_limit=args.limit)
         bang.controller = ASTSMC(kappa=kappa)
         rows.append(("  + bang-off residual", DECISION_PERIOD, args.limit, *score(bang)))

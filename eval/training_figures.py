@@ -2,7 +2,8 @@
 
 Run: ``python -m eval.training_figures RUN_DIR [--out DIR] [--seed SEED]``. Writes
 ``learning_curve.png`` (validation RMS [deg] against agent steps, from the run's
-``validation.json``, with ASTSMC's level on the same validation suite drawn) and
+``validation.json``, with the levels of ASTSMC (Table 1), of the base the residual was trained
+on when its adaptation gain differs, and of PID on the same validation suite drawn) and
 ``tracking_residual.png`` (the three joints on one ``randomized-test`` episode, ASTSMC alone
 and with the run's best agent).
 """
@@ -12,33 +13,48 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
-from astsmc_gym.suites import VALIDATION_SUITE, get_suite, load_suite
-from baselines.registry import load_residual_agent
+from astsmc_gym.suites import VALIDATION_SUITE, Suite, get_suite, load_suite
+from baselines.registry import load_residual_agent, make_policy
 from baselines.smc import ASTSMC
 from eval.io import write_with
 
 __all__ = ["learning_curve", "main", "tracking_comparison"]
 
 
+def _levels(run: Path, episodes: Suite) -> list[tuple[str, float, str]]:
+    """(label, validation RMS [deg], colour) of the reference controllers of a run."""
+    policy = load_residual_agent(run / "best_model.zip")
+    refs: list[tuple[str, Any, str]] = [("ASTSMC (Table 1)", ASTSMC(), "tab:blue")]
+    if policy.controller is not None and not np.array_equal(policy.controller.kappa, ASTSMC().kappa):
+        kappa = float(policy.controller.kappa[0])
+        refs.append((f"base alone (ASTSMC, kappa {kappa:.3g})", policy.controller, "tab:cyan"))
+    refs.append(("PID", make_policy("pid"), "tab:green"))
+    return [
+        (label, float(metrics.rms_score(rollout(p, episodes.scenario, episodes.seeds).error).mean()), colour)
+        for label, p, colour in refs
+    ]
+
+
 def learning_curve(run: Path, path: Path) -> None:
-    """Validation RMS against agent steps, with ASTSMC's level."""
+    """Validation RMS against agent steps, with the reference controllers' levels."""
     import matplotlib.pyplot as plt
 
     curve = json.loads((run / "validation.json").read_text())["curve"]
     n = len(curve)
     suite = load_suite(VALIDATION_SUITE)
     episodes = suite.head(min(suite.episodes, 16))
-    astsmc = float(metrics.rms_score(rollout(ASTSMC(), episodes.scenario, episodes.seeds).error).mean())
     steps = np.array([p["timesteps"] for p in curve])
     rms = np.array([p["rms_deg"] for p in curve])
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(steps, rms, "o-", color="tab:red", label="ASTSMC + residual (validation)")
-    ax.axhline(astsmc, color="tab:blue", ls="--", label="ASTSMC alone")
+    for label, level, colour in _levels(run, episodes):
+        ax.axhline(level, color=colour, ls="--", label=f"{label}: {level:.2f} deg")
     ax.set_xlabel("agent steps (decisions of 10 ms)")
     ax.set_ylabel("RMS tracking error [deg]")
     ax.set_title(f"Learning curve, {run.name} ({n} validations of {episodes.episodes} episodes)")

@@ -169,3 +169,19 @@ def test_an_interrupted_write_leaves_no_half_written_output(tmp_path):
         write_with(target, interrupted)
     assert target.read_text() == "previous complete result\n"
     assert [p.name for p in tmp_path.iterdir()] == ["leaderboard.json"]
+
+
+@pytest.mark.parametrize(
+    ("spec", "label"),
+    [
+        ("pid", "pid"),
+        ("residual:runs/sac0/best_model.zip", "sac0"),
+        ("residual:runs/sac0/final_model.zip", "sac0"),
+        ("sb3:models/my-agent.zip:SAC", "my-agent"),
+        ("residual:astsmc_gym/models/residual-sac/model.zip", "residual-sac"),
+    ],
+)
+def test_policy_labels_name_the_run_not_its_file(spec, label):
+    from baselines.registry import policy_label
+
+    assert policy_label(spec) == label

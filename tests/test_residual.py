@@ -13,7 +13,7 @@ import astsmc_gym
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.residual import RESIDUAL_OBS_SIZE, ResidualAgentPolicy, residual_features
-from baselines.smc import ASTSMC
+from baselines.smc import ASTSMC, KAPPA_RAD
 
 RID = astsmc_gym.RESIDUAL_ENV_ID
 
@@ -109,7 +109,7 @@ def test_reward_is_the_mean_base_reward_over_the_decision_minus_the_rate_penalty
     a = np.array([0.2, -0.4, 0.6], dtype=np.float32)
     _, r, _, _, info = env.step(a)
     base = -np.mean((info["error_trace"][1:] / 10.0) ** 2)  # periods' rewards use the errors after each period
-    expected = (base * 9 - np.mean((info["error"] / 10.0) ** 2)) / 10 - 0.5 * np.mean(a.astype(np.float64) ** 2)
+    expected = (base * 9 - np.mean((info["error"] / 10.0) ** 2)) / 10 - 0.5 * np.mean(np.abs(a.astype(np.float64)))
     assert r == pytest.approx(expected, rel=1e-12)
 
 
@@ -206,7 +206,7 @@ def test_residual_probe_prints_its_table(capsys):
 
     main(["--episodes", "1"])
     out = capsys.readouterr().out
-    assert out.count("RMS") == 1 and out.count("oracle residual") == 10 and "ASTSMC (kappa 0)" in out
+    assert out.count("RMS") == 1 and out.count("oracle residual") == 15 and "ASTSMC (kappa 0)" in out
 
 
 def test_oracle_residual_bounds():
@@ -236,4 +236,4 @@ def test_the_adaptation_is_what_stops_the_oracle():
 
     astsmc = score(ASTSMC())
     assert score(OracleResidual(make_policy("pid"), 10.0, kappa=2.0)) > astsmc
-    assert score(OracleResidual(make_policy("pid"), 10.0, kappa=6e-4)) < 0.7 * astsmc
+    assert score(OracleResidual(make_policy("pid"), 10.0, kappa=KAPPA_RAD)) < 0.7 * astsmc
