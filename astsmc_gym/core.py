@@ -57,7 +57,7 @@ def check_action(action: object, shape: tuple[int, ...]) -> np.ndarray:
             raise ValueError(f"action must be an array of volts of shape {shape}, got {action!r}") from None
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape} (volts per joint), got shape {a.shape}: {action!r}")
-    if not _all_finite(a.ravel()):
+    if not (_all_finite(a.ravel()) if a.size <= 64 else np.isfinite(a).all()):  # numpy's SIMD pass on batches
         raise ValueError(f"action must be finite (volts per joint), got {action!r}")
     return a
 
@@ -197,7 +197,8 @@ class ArmBatch:
         u, f, z0, z1 = plant.predict(self.state, action, self.u_max, self.disc, self._arg0)
         self.now += 1
         self.ref.update(self.now, self.ref_buf)
-        obs, out, flags = _finish(
+        finish = _finish_parallel if self.n >= plant.PARALLEL_MIN_EPISODES else _finish
+        obs, out, flags = finish(
             self.state,
             self.disc.corr,
             z0,
@@ -232,8 +233,7 @@ def _assemble(ref: np.ndarray, theta: np.ndarray, omega: np.ndarray) -> np.ndarr
     return np.concatenate((ref, theta, omega), axis=1, dtype=np.float32)
 
 
-@numba.njit(cache=True, nogil=True)
-def _finish(
+def _finish_source(
     state: np.ndarray,
     kc: np.ndarray,
     z0: np.ndarray,
@@ -256,7 +256,7 @@ def _finish(
     obs = np.empty((n, 15), dtype=np.float32)
     out = np.empty((n, 5))
     flags = np.zeros((n, 2), dtype=np.bool_)
-    for i in range(n):
+    for i in numba.prange(n):
         sq = 0.0
         for j in range(3):
             plant.correct_element(state, kc, z0, z1, i, j)
@@ -281,3 +281,7 @@ def _finish(
         flags[i, 1] = k >= meta[i, 1] and not flags[i, 0]
         out[i, 4] = k * dt
     return obs, out, flags
+
+
+_finish = numba.njit(cache=True, nogil=True)(_finish_source)
+_finish_parallel = numba.njit(cache=True, nogil=True, parallel=True)(_finish_source)

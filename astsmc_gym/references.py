@@ -252,6 +252,7 @@ def _series(
 @numba.njit(cache=True, nogil=True)
 def _update(
     now: int,
+    due: np.ndarray,
     origin: np.ndarray,
     starts: np.ndarray,
     targets: np.ndarray,
@@ -264,45 +265,42 @@ def _update(
     dt: float,
     out: np.ndarray,
     next_switch: np.ndarray,
-    every: bool,
-) -> int:  # pragma: no cover - compiled
-    """Write the reference at global period ``now`` into ``out`` for every episode whose
-    segment changes (or all, with ``every``); return the global period of the next switch.
+) -> None:  # pragma: no cover - compiled
+    """Write the reference at global period ``now`` into ``out`` for the (episode, joint)
+    pairs ``due`` (flat indices ``3 i + j``) and set their next switch [global period].
     """
-    nxt = _NEVER
     s = starts.shape[2]
-    for i in range(out.shape[0]):
-        for j in range(3):
-            if every or next_switch[i, j] <= now:
-                m, p, v, a = _point(
-                    now - origin[i],
-                    idx[i, j],
-                    starts[i, j],
-                    targets[i, j],
-                    theta0[i, j],
-                    move[i, j],
-                    amp[i, j],
-                    omega[i, j],
-                    phase[i, j],
-                    dt,
-                )
-                idx[i, j] = m
-                if m + 1 < s and starts[i, j, m + 1] < _NEVER:
-                    next_switch[i, j] = origin[i] + starts[i, j, m + 1]
-                else:
-                    next_switch[i, j] = _NEVER
-                out[i, j] = p
-                out[i, 3 + j] = v
-                out[i, 6 + j] = a
-            nxt = min(nxt, next_switch[i, j])
-    return nxt
+    for d in due:
+        i, j = d // 3, d % 3
+        m, p, v, a = _point(
+            now - origin[i],
+            idx[i, j],
+            starts[i, j],
+            targets[i, j],
+            theta0[i, j],
+            move[i, j],
+            amp[i, j],
+            omega[i, j],
+            phase[i, j],
+            dt,
+        )
+        idx[i, j] = m
+        if m + 1 < s and starts[i, j, m + 1] < _NEVER:
+            next_switch[i, j] = origin[i] + starts[i, j, m + 1]
+        else:
+            next_switch[i, j] = _NEVER
+        out[i, j] = p
+        out[i, 3 + j] = v
+        out[i, 6 + j] = a
 
 
 class ReferenceBatch:
     """The references of ``n`` episodes, advanced one control period at a time.
 
-    Between the switches of a steps-only batch an update costs one integer comparison;
-    otherwise it is one compiled pass over the batch.
+    Between the switches of a steps-only batch an update costs one integer comparison; at a
+    switch, one vectorised search for the due (episode, joint) pairs and a compiled pass over
+    those alone (a large batch of step references switches somewhere nearly every period).
+    With a min-jerk move or a sinusoid anywhere in the batch, every pair is due every period.
     """
 
     def __init__(self, n: int, dt: float) -> None:
@@ -319,6 +317,7 @@ class ReferenceBatch:
         self._next_switch = np.zeros((n, N_JOINTS), dtype=np.int64)  # global period
         self._next_event = 0
         self._continuous = False  # some episode has a min-jerk move or a sinusoid
+        self._all = np.arange(n * N_JOINTS)
 
     def load(self, rows: np.ndarray, refs: list[ReferenceRow], theta0: np.ndarray, now: int) -> None:
         """Start new episodes in ``rows`` at global period ``now`` (their k = 0)."""
@@ -350,10 +349,15 @@ class ReferenceBatch:
         """Write the reference at global period ``now`` into ``out`` (shape ``(n, 9)``:
         theta_ref [deg], theta_ref_d [deg/s], theta_ref_dd [deg/s^2]).
         """
-        if now < self._next_event and not self._continuous:
+        if self._continuous:
+            due = self._all
+        elif now < self._next_event:
             return
-        self._next_event = _update(
+        else:
+            due = np.flatnonzero(self._next_switch.ravel() <= now)
+        _update(
             now,
+            due,
             self._origin,
             self._starts,
             self._targets,
@@ -366,5 +370,5 @@ class ReferenceBatch:
             self.dt,
             out,
             self._next_switch,
-            self._continuous,
         )
+        self._next_event = int(self._next_switch.min())

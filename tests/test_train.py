@@ -176,7 +176,7 @@ def test_a_trained_agent_goes_on_the_leaderboard_by_path(smoke, tmp_path):
     suite = tmp_path / "short.yaml"
     suite.write_text("name: short\nscenario: randomized\noverrides: {duration: 0.5}\nseeds: [1000000, 1000001]\n")
     rows = leaderboard.run([f"residual:{smoke / 'best_model.zip'}", "astsmc"], [str(suite)], show_progress=False)
-    assert {r["policy"] for r in rows} == {"best_model", "astsmc"}
+    assert {r["policy"] for r in rows} == {"run", "astsmc"}  # named after its folder
     assert all(np.isfinite(r["rms_mean_deg"]) for r in rows)
 
 
