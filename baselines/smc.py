@@ -47,9 +47,10 @@ DISCRETIZATIONS = ("euler", "implicit")
 STSMC_GAINS = {"m": 1.5, "k": (15.0, 150.0, 350.0), "h": (15.0, 100.0, 100.0)}
 ASTSMC_GAINS = {"n": 2.0, "mu": (25.0, 150.0, 350.0), "eta": (25.0, 100.0, 100.0), "kappa": 2.0}
 #: Table 1's kappa = 2 with theta_d and s in rad/s, expressed for them in deg/s:
-#: 2 (pi/180)^2 = 6.09e-4 [1/deg^2]. The adaptation is then 3283 times slower than Table 1's
-#: in degree units (the base a residual composes with; see eval.residual_probe).
-KAPPA_RAD = ASTSMC_GAINS["kappa"] * (np.pi / 180.0) ** 2
+#: 2 (pi/180)^2 = 6.0923e-4 [1/deg^2], rounded to 6.09e-4 as the shipped residual was trained.
+#: The adaptation is then 3283 times slower than Table 1's in degree units (the base a
+#: residual composes with; see eval.residual_probe).
+KAPPA_RAD = 6.09e-4
 
 
 class SuperTwistingSMC(BatchedPolicy):

@@ -1,6 +1,7 @@
 """Figures of a training run: the learning curve and ASTSMC against ASTSMC + residual.
 
-Run: ``python -m eval.training_figures RUN_DIR [--out DIR] [--seed SEED]``. Writes
+Run: ``python -m eval.training_figures RUN_DIR [--out DIR] [--seed SEED]`` (RUN_DIR: a run of
+``astsmc-train`` or a shipped model's folder, e.g. ``astsmc_gym/models/residual-sac``). Writes
 ``learning_curve.png`` (validation RMS [deg] against agent steps, from the run's
 ``validation.json``, with the levels of ASTSMC (Table 1), of the base the residual was trained
 on when its adaptation gain differs, and of PID on the same validation suite drawn) and
@@ -27,9 +28,17 @@ from eval.io import write_with
 __all__ = ["learning_curve", "main", "tracking_comparison"]
 
 
+def model_file(run: Path) -> Path:
+    """The agent of a run folder (``best_model.zip``) or of a shipped model (``model.zip``)."""
+    for name in ("best_model.zip", "model.zip"):
+        if (run / name).is_file():
+            return run / name
+    raise ValueError(f"{str(run)!r}: no best_model.zip (a run of astsmc-train) or model.zip (a shipped model)")
+
+
 def _levels(run: Path, episodes: Suite) -> list[tuple[str, float, str]]:
     """(label, validation RMS [deg], colour) of the reference controllers of a run."""
-    policy = load_residual_agent(run / "best_model.zip")
+    policy = load_residual_agent(model_file(run))
     refs: list[tuple[str, Any, str]] = [("ASTSMC (Table 1)", ASTSMC(), "tab:blue")]
     if policy.controller is not None and not np.array_equal(policy.controller.kappa, ASTSMC().kappa):
         kappa = float(policy.controller.kappa[0])
@@ -102,14 +111,14 @@ def main(argv: list[str] | None = None) -> None:
 
     matplotlib.use("Agg")
     p = argparse.ArgumentParser(description="Figures of a training run.")
-    p.add_argument("run", help="the run's folder (written by astsmc-train)")
+    p.add_argument("run", help="the run's folder (written by astsmc-train), or a shipped model's")
     p.add_argument("--out", help="output folder (default: the run's folder)")
     p.add_argument("--seed", type=int, help="randomized-test seed of the tracking figure (default: its first)")
     args = p.parse_args(argv)
     run = Path(args.run)
     out = Path(args.out) if args.out else run
     learning_curve(run, out / "learning_curve.png")
-    tracking_comparison(run / "best_model.zip", out / "tracking_residual.png", args.seed)
+    tracking_comparison(model_file(run), out / "tracking_residual.png", args.seed)
     print(f"wrote {out / 'learning_curve.png'} and {out / 'tracking_residual.png'}")
 
 

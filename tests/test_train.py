@@ -18,8 +18,9 @@ pytest.importorskip("stable_baselines3")
 
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
+from astsmc_gym.residual import base_controller
 from astsmc_gym.suites import VALIDATION_SUITE, load_suite
-from baselines.smc import ASTSMC
+from baselines.registry import load_residual_agent
 from eval.models import load_sb3_policy
 from train.cli import main
 
@@ -79,9 +80,21 @@ def test_the_agent_starts_as_astsmc(smoke):
     """Do no harm: zeroed last layer, so the first validation equals ASTSMC's score."""
     curve = json.loads((smoke / "validation.json").read_text())["curve"]
     suite = load_suite(VALIDATION_SUITE).head(2)
-    astsmc = float(metrics.rms_score(rollout(ASTSMC(), suite.scenario, suite.seeds).error).mean())
+    kappa = yaml.safe_load((smoke / "config.yml").read_text())["env_kwargs"].get("base_kappa")
+    base = base_controller(1e-3, kappa)  # the ASTSMC the run composes with
+    astsmc = float(metrics.rms_score(rollout(base, suite.scenario, suite.seeds).error).mean())
     assert curve[0]["timesteps"] <= 4 * 1 and curve[0]["rms_deg"] == pytest.approx(astsmc, rel=1e-12)
     assert [p["timesteps"] for p in curve] == sorted(p["timesteps"] for p in curve)
+
+
+def test_pure_rl_run_saves_the_base_switched_off(tmp_path):
+    out = tmp_path / "pure"
+    argv = ["--algo", "sac", "--timesteps", "200", "--no-base", "--out", str(out), "--no-progress"]
+    assert main([*argv, "--config", str(write_config(tmp_path / "tiny.yml", eval_freq=10**6))]) == 0
+    env_kwargs = yaml.safe_load((out / "config.yml").read_text())["env_kwargs"]
+    assert env_kwargs["base"] is False and env_kwargs["residual_limit"] is None and "base_kappa" not in env_kwargs
+    policy = load_residual_agent(out / "final_model.zip")
+    assert policy.controller is None and policy.limit_v == 10.0
 
 
 def test_warmup_actions_are_small_not_uniform():
@@ -225,11 +238,19 @@ def test_shipped_models_load_and_act():
     import astsmc_gym  # noqa: F401
     from baselines.registry import make_policy, shipped_models
 
-    assert "sac-pure" in shipped_models()
+    assert {"residual-sac", "sac-pure"} <= set(shipped_models())
+    from baselines.smc import KAPPA_RAD
+
+    residual, pure = make_policy("residual-sac"), make_policy("sac-pure")
+    assert residual.controller.kappa.tolist() == [KAPPA_RAD] * 3 and residual.limit_v == 10.0
+    assert pure.controller is None and pure.limit_v == 10.0
     for name, path in shipped_models().items():
         for f in ("config.yml", "command.txt"):
             assert (path.parent / f).exists(), (name, f)
         policy = make_policy(name)
-        obs, _ = gym.make("ThreeDofArm-v0").reset(seed=1_000_000)
-        action, _ = policy.predict(obs)
-        assert action.shape == (3,) and np.all(np.isfinite(action)) and np.all(np.abs(action) <= 10.0)
+        env = gym.make("ThreeDofArm-v0")
+        obs, _ = env.reset(seed=1_000_000)
+        action, _ = policy.predict(obs)  # the command before saturation (ASTSMC's + the residual)
+        assert action.shape == (3,) and np.all(np.isfinite(action))
+        *_, info = env.step(action)
+        assert np.all(np.abs(info["u"]) <= 10.0)

@@ -1,6 +1,6 @@
 """``astsmc-train``: train a residual agent on ThreeDofArmResidual-v0 with stable-baselines3.
 
-    astsmc-train --algo sac --timesteps 600000 --seed 0 --out runs/sac0 [--config FILE] [--resume]
+    astsmc-train --algo sac --seed 0 --threads 1 --out runs/residual-sac [--config FILE] [--resume]
 
 Hyperparameters come from ``train/hyperparams/{algo}.yml`` (rl-baselines3-zoo's layout, keyed
 by env id), overridden by ``--config FILE`` (a YAML mapping of the same keys) and by the
@@ -139,8 +139,9 @@ def train(args: argparse.Namespace, command: str) -> Path:
         params = load_hyperparams(args.algo, args.config)
         if args.timesteps is not None:
             params["n_timesteps"] = args.timesteps
-        if args.no_base:
-            params["env_kwargs"] = {**params.get("env_kwargs", {}), "base": False, "residual_limit": None}
+        if args.no_base:  # no ASTSMC: the full voltage range, and no adaptation gain to set
+            kept = {k: v for k, v in params.get("env_kwargs", {}).items() if k != "base_kappa"}
+            params["env_kwargs"] = {**kept, "base": False, "residual_limit": None}
         write_atomic(out / "config.yml", yaml.safe_dump(params, sort_keys=True))
         write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
         write_atomic(out / "command.txt", command + "\n")

@@ -4,8 +4,10 @@
 # zero-mean actions that replace uniform sampling during learning_starts), initial_std (the
 # policy's initial action std, with its last layer zeroed: it starts at ASTSMC),
 # eval_freq / eval_episodes (validation with the shared RMS metric) and checkpoint_freq.
+# These values trained the shipped residual-sac (and, with --no-base, sac-pure); see the
+# README's "Residual RL" for the runs that chose residual_limit, rate_penalty and base_kappa.
 ThreeDofArmResidual-v0:
-  n_timesteps: 600000
+  n_timesteps: 2500000
   policy: MlpPolicy
   n_envs: 16
   learning_rate: 0.0003
@@ -20,10 +22,11 @@ ThreeDofArmResidual-v0:
   policy_kwargs:
     net_arch: [128, 128]
   env_kwargs:
-    residual_limit: 3.0
-    rate_penalty: 0.05
+    residual_limit: 10.0
+    rate_penalty: 4.0
+    base_kappa: 0.000609
   warmup_std: 0.1
   initial_std: 0.1
-  eval_freq: 50000
+  eval_freq: 250000
   eval_episodes: 16
-  checkpoint_freq: 50000
+  checkpoint_freq: 500000

@@ -1,20 +1,20 @@
 batch_size: 256
 buffer_size: 1000000
-checkpoint_freq: 300000
+checkpoint_freq: 500000
 ent_coef: auto
 env_kwargs:
   base: false
-  rate_penalty: 0.05
+  rate_penalty: 4.0
   residual_limit: null
 eval_episodes: 16
-eval_freq: 100000
+eval_freq: 250000
 gamma: 0.99
 gradient_steps: 1
 initial_std: 0.1
 learning_rate: 0.0003
 learning_starts: 5000
 n_envs: 16
-n_timesteps: 600000
+n_timesteps: 2500000
 policy: MlpPolicy
 policy_kwargs:
   net_arch:
