@@ -197,8 +197,7 @@ class ArmBatch:
         u, f, z0, z1 = plant.predict(self.state, action, self.u_max, self.disc, self._arg0)
         self.now += 1
         self.ref.update(self.now, self.ref_buf)
-        finish = _finish_parallel if self.n >= plant.PARALLEL_MIN_EPISODES else _finish
-        obs, out, flags = finish(
+        obs, out, flags = _finish(
             self.state,
             self.disc.corr,
             z0,
@@ -233,7 +232,8 @@ def _assemble(ref: np.ndarray, theta: np.ndarray, omega: np.ndarray) -> np.ndarr
     return np.concatenate((ref, theta, omega), axis=1, dtype=np.float32)
 
 
-def _finish_source(
+@numba.njit(cache=True, nogil=True)
+def _finish(
     state: np.ndarray,
     kc: np.ndarray,
     z0: np.ndarray,
@@ -256,7 +256,7 @@ def _finish_source(
     obs = np.empty((n, 15), dtype=np.float32)
     out = np.empty((n, 5))
     flags = np.zeros((n, 2), dtype=np.bool_)
-    for i in numba.prange(n):
+    for i in range(n):
         sq = 0.0
         for j in range(3):
             plant.correct_element(state, kc, z0, z1, i, j)
@@ -281,7 +281,3 @@ def _finish_source(
         flags[i, 1] = k >= meta[i, 1] and not flags[i, 0]
         out[i, 4] = k * dt
     return obs, out, flags
-
-
-_finish = numba.njit(cache=True, nogil=True)(_finish_source)
-_finish_parallel = numba.njit(cache=True, nogil=True, parallel=True)(_finish_source)

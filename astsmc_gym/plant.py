@@ -37,16 +37,11 @@ Against the analytic open-loop response to a constant voltage the error is round
 The per-period update is one compiled loop (numba): one call per step whatever the batch
 size, so a scalar env pays one dispatch and a vector env of thousands of episodes one pass
 over memory. It is written without fast-math, so it follows IEEE arithmetic element by
-element and gives the same bits for an episode whatever batch it sits in. From
-:data:`PARALLEL_MIN_EPISODES` episodes up the loop is split over numba's threads (every
-element is still computed alone, so the bits do not change; ``NUMBA_NUM_THREADS=1`` turns it
-off); below, one thread's pass is faster than the threads' start-up.
+element and gives the same bits for an episode whatever batch it sits in.
 """
 
 from __future__ import annotations
 
-import importlib
-import sys
 from dataclasses import dataclass, fields
 
 import numba
@@ -56,7 +51,6 @@ import scipy.linalg
 __all__ = [
     "COEF_NAMES",
     "CORR_NAMES",
-    "PARALLEL_MIN_EPISODES",
     "Discretization",
     "PlantParams",
     "correct_element",
@@ -65,26 +59,6 @@ __all__ = [
     "predict",
     "step",
 ]
-
-
-def _fast_thread_pool() -> bool:
-    """Whether numba has more than one thread and a pool that starts in microseconds (OpenMP
-    or TBB); its fallback "workqueue" pool is slower here than one thread.
-    """
-    if numba.config.NUMBA_NUM_THREADS < 2 or numba.config.THREADING_LAYER == "workqueue":
-        return False
-    for pool in ("numba.np.ufunc.omppool", "numba.np.ufunc.tbbpool"):
-        try:
-            importlib.import_module(pool)
-        except ImportError:
-            continue
-        return True
-    return False
-
-
-#: batches of at least this many episodes run the per-period loops on numba's threads (their
-#: working set then outgrows one core's cache); none do without a fast thread pool
-PARALLEL_MIN_EPISODES = 2048 if _fast_thread_pool() else sys.maxsize
 
 
 @dataclass(frozen=True)
@@ -297,12 +271,12 @@ def predict(
         z0 = np.tanh(state[1] * d.inv_width)  # numpy's SIMD tanh: one algorithm for every element
     else:
         z0 = np.tanh(arg0, out=arg0)  # in place: the caller's buffer now holds z0
-    kernel = _predict_parallel if action.shape[0] >= PARALLEL_MIN_EPISODES else _predict
-    out = kernel(state, action, float(u_max), d.coef, d.corr, z0)
+    out = _predict(state, action, float(u_max), d.coef, d.corr, z0)
     return out[0], out[1], z0, np.tanh(out[2], out=out[2])
 
 
-def _predict_source(
+@numba.njit(cache=True, nogil=True)
+def _predict(
     state: np.ndarray, action: np.ndarray, u_max: float, k: np.ndarray, kc: np.ndarray, z0: np.ndarray
 ) -> np.ndarray:  # pragma: no cover - compiled
     """Exact step with the forcing held at its start value (the ETD2RK predictor); rotates
@@ -312,7 +286,7 @@ def _predict_source(
     n = action.shape[0]
     out = np.empty((3, n, 3))  # u, f, arg in one allocation
     u_out, f_out, arg = out[0], out[1], out[2]
-    for i in numba.prange(n):
+    for i in range(n):
         for j in range(3):
             c = k[i, j]
             u = min(max(np.float64(action[i, j]), -u_max), u_max)
@@ -328,10 +302,6 @@ def _predict_source(
             u_out[i, j] = u
             f_out[i, j] = c[12] * om + c[13] * ws + q0
     return out
-
-
-_predict = numba.njit(cache=True, nogil=True)(_predict_source)
-_predict_parallel = numba.njit(cache=True, nogil=True, parallel=True)(_predict_source)
 
 
 @numba.njit(cache=True, inline="always")

@@ -233,32 +233,6 @@ def test_vector_env_equals_scalar_envs_through_autoreset(scenario):
     assert resets >= n  # every sub-env went through an autoreset
 
 
-def test_threaded_kernels_give_the_serial_bits(monkeypatch):
-    """Large batches split the per-period loops over numba's threads: same bits, failures too."""
-    import sys
-
-    from astsmc_gym import plant
-
-    def run(threshold):
-        monkeypatch.setattr(plant, "PARALLEL_MIN_EPISODES", threshold)
-        venv = gym.make_vec(ENV_ID, num_envs=64, max_episode_steps=2000)
-        obs, _ = venv.reset(seed=list(range(64)))
-        rng = np.random.default_rng(2)
-        trace, failures = [obs], 0
-        for _ in range(2500):  # through failures, truncations and autoresets
-            act = rng.uniform(-10, 10, (64, 3)).astype(np.float32)
-            act[:4] = 1e6  # saturated pushes: these rows leave the envelope
-            obs, rew, term, trunc, info = venv.step(act)
-            trace += [obs, rew[:, None], term[:, None], trunc[:, None], info["error"], info["u"], info["f"]]
-            failures += int(term.sum())
-        assert failures >= 1
-        return trace
-
-    serial, threaded = run(sys.maxsize), run(1)
-    for a, b in zip(serial, threaded, strict=True):
-        np.testing.assert_array_equal(a, b)
-
-
 def test_vector_env_seed_int_means_seed_plus_index():
     venv = gym.make_vec(ENV_ID, num_envs=3)
     obs, _ = venv.reset(seed=10)
