@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
@@ -38,12 +38,22 @@ from astsmc_gym.residual import (
 from astsmc_gym.scenarios import Scenario
 from astsmc_gym.vector_env import ThreeDofArmVectorEnv
 
-__all__ = ["ThreeDofArmResidualEnv", "ThreeDofArmResidualVectorEnv"]
+__all__ = ["ResidualSettings", "ThreeDofArmResidualEnv", "ThreeDofArmResidualVectorEnv"]
+
+
+class ResidualSettings(NamedTuple):
+    """What a residual env adds to the base env's arguments, checked (module docstring)."""
+
+    decision_period: int  #: control periods per decision
+    residual_limit: float  #: volts of a full-scale action [V]
+    base: bool  #: ASTSMC runs inside
+    rate_penalty: float  #: weight of the penalty on |a - a_prev|
+    base_kappa: float | None  #: the inside ASTSMC's adaptation gain (None: Table 1's)
 
 
 def _residual_settings(
     decision_period: Any, residual_limit: Any, base: Any, rate_penalty: Any, u_max: float, base_kappa: Any = None
-) -> tuple[int, float, bool, float, float | None]:
+) -> ResidualSettings:
     if not (isinstance(decision_period, int | np.integer) and decision_period >= 1):
         raise ValueError(f"decision_period: expected a positive number of control periods, got {decision_period!r}")
     if not isinstance(base, bool):
@@ -56,7 +66,7 @@ def _residual_settings(
         if not (isinstance(v, int | float | np.integer | np.floating) and np.isfinite(v) and v >= 0):
             raise ValueError(f"{name}: expected a non-negative number, got {v!r}")
     kappa = None if base_kappa is None else float(base_kappa)
-    return int(decision_period), float(limit), base, float(rate_penalty), kappa
+    return ResidualSettings(int(decision_period), float(limit), base, float(rate_penalty), kappa)
 
 
 class _ResidualMixin:
@@ -65,7 +75,7 @@ class _ResidualMixin:
     dt: float
     u_max: float
     obs_noise: tuple[float, float]
-    _residual: tuple[int, float, bool, float, float | None]
+    residual_settings: ResidualSettings
 
     def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
         return (
@@ -74,8 +84,7 @@ class _ResidualMixin:
         )
 
     def _make_batch(self, n: int) -> ResidualBatch:
-        period, limit, base, penalty, kappa = self._residual
-        return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, period, limit, base, penalty, kappa)
+        return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, *self.residual_settings)
 
 
 class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
@@ -96,7 +105,9 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         rate_penalty: float = 0.0,
         base_kappa: float | None = None,
     ) -> None:
-        self._residual = _residual_settings(decision_period, residual_limit, base, rate_penalty, u_max, base_kappa)
+        self.residual_settings = _residual_settings(
+            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa
+        )
         super().__init__(scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise, render_mode=render_mode)
 
 
@@ -120,7 +131,9 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         rate_penalty: float = 0.0,
         base_kappa: float | None = None,
     ) -> None:
-        self._residual = _residual_settings(decision_period, residual_limit, base, rate_penalty, u_max, base_kappa)
+        self.residual_settings = _residual_settings(
+            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa
+        )
         super().__init__(
             num_envs=num_envs,
             scenario=scenario,
@@ -132,4 +145,6 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         )
 
     def _max_periods(self) -> int | None:
-        return None if self.max_episode_steps is None else self.max_episode_steps * self._residual[0]
+        return (
+            None if self.max_episode_steps is None else self.max_episode_steps * self.residual_settings.decision_period
+        )

@@ -20,6 +20,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.residual import ResidualAgentPolicy
+from astsmc_gym.residual_env import ResidualSettings
 from astsmc_gym.suites import Suite, check_training_seeds
 from eval.io import write_json_atomic, write_with
 
@@ -33,13 +34,11 @@ class ValidationCallback(BaseCallback):
         suite: the validation suite (its seeds are checked against the test range).
         out: the run's folder.
         eval_freq: agent steps (summed over sub-envs) between validations.
-        residual: (decision_period, residual_limit, base, base_kappa) of the training env.
+        residual: the training env's :class:`~astsmc_gym.residual_env.ResidualSettings`.
         dt: control period [s].
     """
 
-    def __init__(
-        self, suite: Suite, out: Path, eval_freq: int, residual: tuple[int, float, bool, float | None], dt: float
-    ) -> None:
+    def __init__(self, suite: Suite, out: Path, eval_freq: int, residual: ResidualSettings, dt: float) -> None:
         super().__init__()
         check_training_seeds(suite.seeds, "validation seeds")
         self.suite, self.out, self.eval_freq, self.residual, self.dt = suite, Path(out), int(eval_freq), residual, dt
@@ -65,8 +64,10 @@ class ValidationCallback(BaseCallback):
 
     def validate(self) -> float:
         """Score the current agent, log it, and save it if it is the best so far."""
-        period, limit, base, kappa = self.residual
-        policy = ResidualAgentPolicy(self.model, period, limit, base, dt=self.dt, base_kappa=kappa)
+        r = self.residual
+        policy = ResidualAgentPolicy(
+            self.model, r.decision_period, r.residual_limit, r.base, dt=self.dt, base_kappa=r.base_kappa
+        )
         r = rollout(policy, self.suite.scenario, self.suite.seeds, dt=self.dt)
         score = float(metrics.rms_score(r.error).mean())
         point = {

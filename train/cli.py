@@ -151,8 +151,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
     torch.set_num_threads(max(1, args.threads))
     env_kwargs = dict(params.get("env_kwargs", {}))
     venv = ThreeDofArmResidualVectorEnv(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
-    period, limit, base, _, kappa = venv._residual
-    residual = (period, limit, base, kappa)
+    residual = venv.residual_settings
     env = VecMonitor(NativeVecEnv(venv))
     env.seed(seeds[0])
     cls = ALGORITHMS[args.algo]
@@ -182,7 +181,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
                 save_replay_buffer=args.algo != "ppo",
             ),
             ValidationCallback(suite, out, int(params["eval_freq"]), residual, DT),
-            SpeedCallback(residual[0]),
+            SpeedCallback(residual.decision_period),
         ]
     )
     total = int(params["n_timesteps"])
@@ -197,7 +196,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
     )
     wall = time.perf_counter() - t0
     model.save(out / "final_model.zip")
-    periods = remaining * residual[0]
+    periods = remaining * residual.decision_period
     print(
         f"trained {remaining} agent steps ({periods / 1e6:.1f} M env-steps) in {wall:.0f} s: "
         f"{periods / max(wall, 1e-9):.0f} env-steps/s; run in {out}"
