@@ -371,4 +371,5 @@ class ReferenceBatch:
             out,
             self._next_switch,
         )
-        self._next_event = int(self._next_switch.min())
+        # every pair is due next period in a continuous batch: no need to look for the next switch
+        self._next_event = now + 1 if self._continuous else int(self._next_switch.min())
