@@ -20,6 +20,7 @@ import numpy as np
 
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
+from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.suites import VALIDATION_SUITE, Suite, get_suite, load_suite
 from baselines.registry import load_residual_agent, make_policy
 from baselines.smc import ASTSMC
@@ -36,9 +37,8 @@ def model_file(run: Path) -> Path:
     raise ValueError(f"{str(run)!r}: no best_model.zip (a run of astsmc-train) or model.zip (a shipped model)")
 
 
-def _levels(run: Path, episodes: Suite) -> list[tuple[str, float, str]]:
-    """(label, validation RMS [deg], colour) of the reference controllers of a run."""
-    policy = load_residual_agent(model_file(run))
+def _levels(policy: ResidualAgentPolicy, episodes: Suite) -> list[tuple[str, float, str]]:
+    """(label, validation RMS [deg], colour) of the reference controllers of a run's agent."""
     refs: list[tuple[str, Any, str]] = [("ASTSMC (Table 1)", ASTSMC(), "tab:blue")]
     if policy.controller is not None and not np.array_equal(policy.controller.kappa, ASTSMC().kappa):
         kappa = float(policy.controller.kappa[0])
@@ -50,8 +50,10 @@ def _levels(run: Path, episodes: Suite) -> list[tuple[str, float, str]]:
     ]
 
 
-def learning_curve(run: Path, path: Path) -> None:
-    """Validation RMS against agent steps, with the reference controllers' levels."""
+def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
+    """Validation RMS against agent steps of ``run``, with the levels of the reference
+    controllers of its agent ``policy`` (:func:`~baselines.registry.load_residual_agent`).
+    """
     import matplotlib.pyplot as plt
 
     curve = json.loads((run / "validation.json").read_text())["curve"]
@@ -62,7 +64,7 @@ def learning_curve(run: Path, path: Path) -> None:
     rms = np.array([p["rms_deg"] for p in curve])
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(steps, rms, "o-", color="tab:red", label="ASTSMC + residual (validation)")
-    for label, level, colour in _levels(run, episodes):
+    for label, level, colour in _levels(policy, episodes):
         ax.axhline(level, color=colour, ls="--", label=f"{label}: {level:.2f} deg")
     ax.set_xlabel("agent steps (decisions of 10 ms)")
     ax.set_ylabel("RMS tracking error [deg]")
@@ -74,14 +76,14 @@ def learning_curve(run: Path, path: Path) -> None:
     plt.close(fig)
 
 
-def tracking_comparison(model: Path, path: Path, seed: int | None = None) -> None:
+def tracking_comparison(policy: ResidualAgentPolicy, path: Path, seed: int | None = None) -> None:
     """One randomized-test episode: ASTSMC alone against ASTSMC + the residual agent."""
     import matplotlib.pyplot as plt
 
     suite = get_suite("randomized-test")
     seed = suite.seeds[0] if seed is None else seed
     base = rollout(ASTSMC(), suite.scenario, [seed], record=True)
-    res = rollout(load_residual_agent(model), suite.scenario, [seed], record=True)
+    res = rollout(policy, suite.scenario, [seed], record=True)
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for j, ax in enumerate(axes):
         ax.plot(base.time, base.theta_ref[0, :, j], "k--", lw=1.0, label="reference")
@@ -117,8 +119,9 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
     run = Path(args.run)
     out = Path(args.out) if args.out else run
-    learning_curve(run, out / "learning_curve.png")
-    tracking_comparison(model_file(run), out / "tracking_residual.png", args.seed)
+    policy = load_residual_agent(model_file(run))
+    learning_curve(run, policy, out / "learning_curve.png")
+    tracking_comparison(policy, out / "tracking_residual.png", args.seed)
     print(f"wrote {out / 'learning_curve.png'} and {out / 'tracking_residual.png'}")
 
 
