@@ -29,7 +29,10 @@ number, -mean_{k,i} (e_i[k] / 10 deg)^2 (the shared RMS metric's square, up to s
 ``rate_penalty * mean_i |a_i - a_prev,i|``: the residual's share of the total variation of u
 that the leaderboard reports as chattering (an absolute value, so small back-and-forth
 moves cost as much per volt as large ones). A failure adds the error's penalty held for the
-rest of the episode, as the metric counts it, so failing never pays.
+rest of the episode, as the metric counts it, so failing never pays. With
+``ResidualBatch.joint_rewards`` set, ``extra["joint_reward"]`` (n, 3) holds each joint's share,
+-mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |a_i - a_prev,i|, whose mean over the joints is
+the reward (what a per-joint policy learns from, :mod:`astsmc_gym.per_joint`).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from astsmc_gym.core import ArmBatch, StepResult
+from astsmc_gym.core import REWARD_SCALE_DEG, ArmBatch, StepResult
 from astsmc_gym.params import N_JOINTS, U_MAX
 from baselines.base import BatchedPolicy, Observation, split_observation
 from baselines.smc import ASTSMC
@@ -137,6 +140,8 @@ class ResidualBatch:
         self._state = self._astsmc.initial_state(n)
         self._u_prev = np.zeros((n, N_JOINTS))
         self._a_prev = np.zeros((n, N_JOINTS))
+        #: also put each joint's share of the reward in ``extra["joint_reward"]`` (n, 3)
+        self.joint_rewards = False
 
     # the parts of ArmBatch's interface the envs use
     @property
@@ -204,6 +209,7 @@ class ResidualBatch:
         error_trace = np.empty((n, p, N_JOINTS))
         u_trace = np.empty((n, p, N_JOINTS))
         obs, state, u_base = self._obs, self._state, self._u_prev
+        joint = np.zeros((n, N_JOINTS)) if self.joint_rewards else None
         res = None
         for k in range(p):
             error_trace[:, k] = self.arm.error()
@@ -213,17 +219,24 @@ class ResidualBatch:
             u_trace[:, k] = res.u
             obs = res.obs
             reward += np.where(alive, res.reward, 0.0)
+            if joint is not None:
+                per = -((res.error / REWARD_SCALE_DEG) ** 2)  # joint i's term of res.reward, times 3
+                joint += np.where(alive[:, None], per, 0.0)
             newly = res.failed & alive
             if newly.any():  # the error's penalty held for the rest of the episode, as the metric holds it
                 remaining = (self.arm.limit - self.arm.steps_done()).clip(0)
                 reward += np.where(newly, res.reward * remaining, 0.0)
+                if joint is not None:
+                    joint += np.where(newly[:, None], per * remaining[:, None], 0.0)
                 failed |= newly
                 alive &= ~newly
         self._obs, self._state, self._u_prev = obs, state, u_base
-        change = a - self._a_prev
+        change = np.abs(a - self._a_prev)
         self._a_prev = a
-        reward = reward / p - self.rate_penalty * np.mean(np.abs(change), axis=1)
+        reward = reward / p - self.rate_penalty * np.mean(change, axis=1)
         extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
+        if joint is not None:
+            extra["joint_reward"] = joint / p - self.rate_penalty * change
         return StepResult(
             self.features(), reward, failed, res.truncated & ~failed, res.time, res.error, res.u, res.f, extra
         )

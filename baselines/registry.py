@@ -61,7 +61,8 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     """A residual agent saved by ``astsmc-train`` as a policy of the base env.
 
     Reads ``config.yml`` beside the zip (plain YAML) for the decision period, the residual
-    limit and whether ASTSMC runs underneath; the weights load as data (:mod:`eval.models`).
+    limit, whether ASTSMC runs underneath and whether the agent is a per-joint policy
+    (:mod:`astsmc_gym.per_joint`); the weights load as data (:mod:`eval.models`).
     """
     import yaml
 
@@ -82,6 +83,10 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     limit = default_residual_limit(base) if limit is None else float(limit)
     kappa = env.get("base_kappa")
     agent = load_sb3_policy(p)
+    if cfg.get("per_joint", False):
+        from astsmc_gym.per_joint import JointSharedAgent
+
+        agent = JointSharedAgent(agent)
     return ResidualAgentPolicy(
         agent,
         int(env.get("decision_period", DECISION_PERIOD)),

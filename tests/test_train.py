@@ -97,6 +97,30 @@ def test_pure_rl_run_saves_the_base_switched_off(tmp_path):
     assert policy.controller is None and policy.limit_v == 10.0
 
 
+def test_per_joint_run_trains_one_policy_for_the_three_joints(tmp_path):
+    """``per_joint: true``: the saved agent takes 14 entries and gives one action; the loader
+    wraps it back into an agent of the arm, which starts as ASTSMC (zeroed last layer).
+    """
+    from astsmc_gym.per_joint import JointSharedAgent
+
+    out = tmp_path / "pj"
+    argv = ["--algo", "sac", "--timesteps", "600", "--seed", "1", "--out", str(out), "--no-progress"]
+    assert main([*argv, "--config", str(write_config(tmp_path / "pj.yml", per_joint=True))]) == 0
+    assert yaml.safe_load((out / "config.yml").read_text())["per_joint"] is True
+    model = load_sb3_policy(out / "final_model.zip")
+    assert model.observation_space.shape == (14,) and model.action_space.shape == (1,)
+    policy = load_residual_agent(out / "best_model.zip")
+    assert isinstance(policy.agent, JointSharedAgent)
+    curve = json.loads((out / "validation.json").read_text())["curve"]
+    suite = load_suite(VALIDATION_SUITE).head(2)
+    kappa = yaml.safe_load((out / "config.yml").read_text())["env_kwargs"].get("base_kappa")
+    astsmc = float(metrics.rms_score(rollout(base_controller(1e-3, kappa), suite.scenario, suite.seeds).error).mean())
+    assert curve[0]["rms_deg"] == pytest.approx(astsmc, rel=1e-12)
+    assert curve[-1]["timesteps"] >= 600 and len(curve) >= 2
+    r = rollout(policy, "randomized", [3])
+    assert np.all(np.isfinite(r.u)) and r.u.shape == (1, 10_000, 3)
+
+
 def test_warmup_actions_are_small_not_uniform():
     import gymnasium as gym
 

@@ -19,6 +19,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
+from astsmc_gym.per_joint import JointSharedAgent
 from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.residual_env import ResidualSettings
 from astsmc_gym.suites import Suite, check_training_seeds
@@ -36,12 +37,16 @@ class ValidationCallback(BaseCallback):
         eval_freq: agent steps (summed over sub-envs) between validations.
         residual: the training env's :class:`~astsmc_gym.residual_env.ResidualSettings`.
         dt: control period [s].
+        per_joint: the agent is a per-joint policy (:mod:`astsmc_gym.per_joint`).
     """
 
-    def __init__(self, suite: Suite, out: Path, eval_freq: int, residual: ResidualSettings, dt: float) -> None:
+    def __init__(
+        self, suite: Suite, out: Path, eval_freq: int, residual: ResidualSettings, dt: float, per_joint: bool = False
+    ) -> None:
         super().__init__()
         check_training_seeds(suite.seeds, "validation seeds")
         self.suite, self.out, self.eval_freq, self.residual, self.dt = suite, Path(out), int(eval_freq), residual, dt
+        self.per_joint = per_joint
         path = self.out / "validation.json"
         self.state: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {"curve": [], "best": None}
         self._next = 0
@@ -65,8 +70,9 @@ class ValidationCallback(BaseCallback):
     def validate(self) -> float:
         """Score the current agent, log it, and save it if it is the best so far."""
         r = self.residual
+        agent = JointSharedAgent(self.model) if self.per_joint else self.model
         policy = ResidualAgentPolicy(
-            self.model, r.decision_period, r.residual_limit, r.base, dt=self.dt, base_kappa=r.base_kappa
+            agent, r.decision_period, r.residual_limit, r.base, dt=self.dt, base_kappa=r.base_kappa
         )
         r = rollout(policy, self.suite.scenario, self.suite.seeds, dt=self.dt)
         score = float(metrics.rms_score(r.error).mean())
@@ -89,11 +95,14 @@ class ValidationCallback(BaseCallback):
 
 
 class SpeedCallback(BaseCallback):
-    """Log ``time/env_steps_per_s``: control periods simulated per second of training."""
+    """Log ``time/env_steps_per_s``: control periods simulated per second of training.
+    ``periods_per_step`` is the control periods per SB3 timestep: the decision period, divided
+    by 3 for a per-joint agent (three timesteps per decision).
+    """
 
-    def __init__(self, decision_period: int) -> None:
+    def __init__(self, periods_per_step: float) -> None:
         super().__init__()
-        self.period = decision_period
+        self.period = periods_per_step
         self._t = time.perf_counter()
         self._n = 0
 

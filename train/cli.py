@@ -27,7 +27,7 @@ from typing import Any
 import yaml
 
 from astsmc_gym import RESIDUAL_ENV_ID
-from astsmc_gym.params import DT
+from astsmc_gym.params import DT, N_JOINTS
 from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, check_training_seeds, load_suite
 from eval.io import write_atomic
 
@@ -47,6 +47,7 @@ EXTRA_KEYS = (
     "checkpoint_freq",
     "noise_type",
     "noise_std",
+    "per_joint",
 )
 ALGOS = ("sac", "td3", "ppo")
 
@@ -121,7 +122,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
     from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
     from train.algorithms import ALGORITHMS, zero_last_layer
     from train.callbacks import SpeedCallback, ValidationCallback
-    from train.vec_env import NativeVecEnv
+    from train.vec_env import NativeVecEnv, PerJointVecEnv
 
     out = Path(args.out)
     if out.exists() and any(out.iterdir()) and not args.resume:
@@ -152,12 +153,14 @@ def train(args: argparse.Namespace, command: str) -> Path:
     env_kwargs = dict(params.get("env_kwargs", {}))
     venv = ThreeDofArmResidualVectorEnv(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
     residual = venv.residual_settings
-    env = VecMonitor(NativeVecEnv(venv))
+    per_joint = bool(params.get("per_joint", False))
+    env = VecMonitor(PerJointVecEnv(venv) if per_joint else NativeVecEnv(venv))
     env.seed(seeds[0])
     cls = ALGORITHMS[args.algo]
     kwargs = {k: v for k, v in params.items() if k not in EXTRA_KEYS}
     if params.get("noise_type") == "normal":
-        kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * 3, sigma=[float(params["noise_std"])] * 3)
+        dims = env.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * dims, sigma=[float(params["noise_std"])] * dims)
     model = None
     if args.resume:
         model = _load_checkpoint(cls, out / "checkpoints", args.algo != "ppo", env, str(out / "tb"))
@@ -180,8 +183,8 @@ def train(args: argparse.Namespace, command: str) -> Path:
                 name_prefix="model",
                 save_replay_buffer=args.algo != "ppo",
             ),
-            ValidationCallback(suite, out, int(params["eval_freq"]), residual, DT),
-            SpeedCallback(residual.decision_period),
+            ValidationCallback(suite, out, int(params["eval_freq"]), residual, DT, per_joint),
+            SpeedCallback(residual.decision_period / (N_JOINTS if per_joint else 1)),
         ]
     )
     total = int(params["n_timesteps"])
@@ -196,7 +199,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
     )
     wall = time.perf_counter() - t0
     model.save(out / "final_model.zip")
-    periods = remaining * residual.decision_period
+    periods = remaining * residual.decision_period // (N_JOINTS if per_joint else 1)
     print(
         f"trained {remaining} agent steps ({periods / 1e6:.1f} M env-steps) in {wall:.0f} s: "
         f"{periods / max(wall, 1e-9):.0f} env-steps/s; run in {out}"

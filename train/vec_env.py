@@ -5,6 +5,10 @@ observation in ``info["terminal_observation"]``; gymnasium's native vector env r
 next step. :class:`NativeVecEnv` bridges the two with a masked reset, so SB3 trains on the
 numpy batch directly (no per-sub-env Python objects). Wrap it in SB3's ``VecMonitor`` for
 episode statistics.
+
+:class:`PerJointVecEnv` does the same for a per-joint policy (:mod:`astsmc_gym.per_joint`):
+each episode of the residual env is three sub-envs, one per joint, with joint i's 14 entries,
+one action and joint i's share of the reward.
 """
 
 from __future__ import annotations
@@ -15,7 +19,10 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-__all__ = ["NativeVecEnv"]
+from astsmc_gym.params import N_JOINTS
+from astsmc_gym.per_joint import joint_action_space, joint_observation_space, split_joints
+
+__all__ = ["NativeVecEnv", "PerJointVecEnv"]
 
 
 class NativeVecEnv(VecEnv):
@@ -26,10 +33,13 @@ class NativeVecEnv(VecEnv):
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
 
+    def _venv_seeds(self) -> list[int] | None:
+        """The seeds :meth:`seed` gave, one per episode of the native env (None: none given)."""
+        return self._seeds[: self.venv.num_envs] if any(s is not None for s in self._seeds) else None
+
     def reset(self) -> np.ndarray:
         """Reset every sub-env (with the seeds given to :meth:`seed`, if any)."""
-        seeds = self._seeds if any(s is not None for s in self._seeds) else None
-        obs, _ = self.venv.reset(seed=seeds)
+        obs, _ = self.venv.reset(seed=self._venv_seeds())
         self._reset_seeds()
         return obs
 
@@ -79,3 +89,47 @@ class NativeVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         """No images: the training env does not render."""
         return [None] * self.num_envs
+
+
+class PerJointVecEnv(NativeVecEnv):
+    """SB3's ``VecEnv`` over a native residual vector env of ``n`` episodes, as ``3 n``
+    per-joint sub-envs: sub-env ``3 r + i`` is joint i of episode r (observation, action and
+    reward as in :mod:`astsmc_gym.per_joint`). The three joints of an episode end together.
+    """
+
+    def __init__(self, venv: Any) -> None:
+        self.venv = venv
+        self._batch = venv._batch
+        self._batch.joint_rewards = True
+        VecEnv.__init__(self, N_JOINTS * venv.num_envs, joint_observation_space(), joint_action_space())
+        self._actions = None
+
+    def reset(self) -> np.ndarray:
+        """Reset every episode (with the seeds given to :meth:`seed`, if any)."""
+        obs, _ = self.venv.reset(seed=self._venv_seeds())
+        self._reset_seeds()
+        return split_joints(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Gather the per-joint actions into the episodes' (n, 3)."""
+        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.venv.num_envs, N_JOINTS)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step all episodes; each joint gets its share of the reward; finished episodes are
+        reset at once (SB3's convention).
+        """
+        obs, _, term, trunc, info = self.venv.step(self._actions)
+        reward = np.asarray(info["joint_reward"], dtype=np.float32).reshape(-1)
+        done = np.repeat(term | trunc, N_JOINTS)
+        t, tr = np.repeat(term, N_JOINTS), np.repeat(trunc, N_JOINTS)
+        infos: list[dict[str, Any]] = [
+            {"TimeLimit.truncated": bool(tr[i] and not t[i]), "failure": bool(t[i])} for i in range(self.num_envs)
+        ]
+        split = split_joints(obs)
+        if done.any():
+            for i in np.flatnonzero(done):
+                infos[i]["terminal_observation"] = split[i].copy()
+            ended = term | trunc
+            fresh, _ = self.venv.reset(options={"reset_mask": ended})
+            split[done] = split_joints(fresh)[done]
+        return split, reward, done, infos

@@ -1,0 +1,97 @@
+"""One policy shared by the three joints: its observation, reward and training env."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from astsmc_gym.per_joint import JOINT_OBS_SIZE, JointSharedAgent, merge_joint_actions, split_joints
+from astsmc_gym.residual import RESIDUAL_OBS_SIZE
+from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
+
+
+def test_split_joints_puts_each_joints_entries_and_code_in_its_row():
+    rng = np.random.default_rng(0)
+    feats = rng.normal(size=(4, RESIDUAL_OBS_SIZE)).astype(np.float32)
+    rows = split_joints(feats)
+    assert rows.shape == (12, JOINT_OBS_SIZE) and rows.dtype == np.float32
+    for r in range(4):
+        for i in range(3):
+            np.testing.assert_array_equal(rows[3 * r + i, :11], feats[r, i::3])
+            np.testing.assert_array_equal(rows[3 * r + i, 11:], np.eye(3)[i])
+
+
+def test_split_joints_refuses_a_wrong_shape():
+    with pytest.raises(ValueError, match=r"expected shape \(m, 33\), got \(2, 30\)"):
+        split_joints(np.zeros((2, 30)))
+    with pytest.raises(ValueError, match="expected 3 m per-joint actions, got 4"):
+        merge_joint_actions(np.zeros(4))
+
+
+class ErrorAgent:
+    """A per-joint agent whose action is its joint's scaled error (entry 0), plus the code."""
+
+    def predict(self, obs, deterministic=False):
+        assert obs.shape[1] == JOINT_OBS_SIZE
+        return (obs[:, 0] + 10 * np.argmax(obs[:, 11:], axis=1))[:, None], None
+
+
+def test_joint_shared_agent_maps_each_joint_to_its_own_action():
+    feats = np.arange(2 * RESIDUAL_OBS_SIZE, dtype=np.float32).reshape(2, RESIDUAL_OBS_SIZE) / 100
+    a, _ = JointSharedAgent(ErrorAgent()).predict(feats)
+    np.testing.assert_allclose(a, feats[:, 0:3] + [0, 10, 20])
+    one, _ = JointSharedAgent(ErrorAgent()).predict(feats[1])
+    np.testing.assert_allclose(one, a[1])
+
+
+def run_joint_rewards(rate_penalty: float, steps: int = 30):
+    env = ThreeDofArmResidualVectorEnv(4, rate_penalty=rate_penalty, max_episode_steps=25)
+    env._batch.joint_rewards = True
+    env.reset(seed=11)
+    rng = np.random.default_rng(1)
+    out = []
+    for _ in range(steps):
+        _, reward, term, trunc, info = env.step(rng.uniform(-1, 1, (4, 3)).astype(np.float32))
+        out.append((reward, info["joint_reward"].copy(), term | trunc))
+    return out
+
+
+@pytest.mark.parametrize("rate_penalty", [0.0, 2.5])
+def test_the_three_joints_rewards_average_to_the_envs_reward(rate_penalty):
+    out = run_joint_rewards(rate_penalty)
+    for reward, joint, _ in out:
+        np.testing.assert_allclose(joint.mean(axis=1), reward, rtol=1e-12, atol=1e-15)
+    assert any(d.any() for *_, d in out)  # the autoreset step is covered: all zeros there
+    joint = out[5][1]
+    assert not np.allclose(joint[:, 0], joint[:, 1]) and not np.allclose(joint[:, 1], joint[:, 2])
+
+
+def test_joint_rewards_are_not_computed_unless_asked():
+    env = ThreeDofArmResidualVectorEnv(2)
+    env.reset(seed=0)
+    assert "joint_reward" not in env.step(np.zeros((2, 3), dtype=np.float32))[4]
+
+
+def test_per_joint_vec_env_is_the_native_env_split_by_joint():
+    pytest.importorskip("stable_baselines3")
+    from train.vec_env import PerJointVecEnv
+
+    venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(2, max_episode_steps=3))
+    ref = ThreeDofArmResidualVectorEnv(2, max_episode_steps=3)
+    ref._batch.joint_rewards = True
+    assert venv.num_envs == 6 and venv.observation_space.shape == (JOINT_OBS_SIZE,) and venv.action_space.shape == (1,)
+    venv.seed(5)
+    obs = venv.reset()
+    ref_obs, _ = ref.reset(seed=[5, 6])
+    np.testing.assert_array_equal(obs, split_joints(ref_obs))
+    actions = np.array([[0.5], [-0.2], [0.1], [0.0], [0.3], [-1.0]], dtype=np.float32)
+    for k in range(3):
+        obs, reward, done, infos = venv.step(actions)
+        ref_obs, _, _, _, info = ref.step(actions.reshape(2, 3))
+        np.testing.assert_allclose(reward, info["joint_reward"].reshape(-1), rtol=1e-6)
+        if k < 2:
+            np.testing.assert_array_equal(obs, split_joints(ref_obs))
+            assert not done.any()
+    assert done.all() and all(i["TimeLimit.truncated"] for i in infos)  # 3 decisions: truncated
+    np.testing.assert_array_equal(np.stack([i["terminal_observation"] for i in infos]), split_joints(ref_obs))
+    assert not np.array_equal(obs, split_joints(ref_obs))  # the fresh episodes' first observations
