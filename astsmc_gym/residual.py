@@ -2,9 +2,11 @@
 inside every control period, and the policy that puts a trained agent on the base env.
 
 The agent decides every ``decision_period`` control periods (default 10, i.e. 10 ms at 1 kHz);
-its action a in [-1, 1]^3 adds ``a * residual_limit`` volts to ASTSMC's command before the
-actuator saturates. With ``base=False`` the controller is switched off and the agent's
-voltage is the whole command (the pure-RL comparison).
+its action a in [-1, 1]^3 adds r = ``residual_limit * sign(a) |a|^residual_power`` volts to
+ASTSMC's command before the actuator saturates (power 1, the default: ``a * residual_limit``;
+power 2 keeps the full range and gives small actions a finer resolution). With ``base=False``
+the controller is switched off and the agent's voltage is the whole command
+(the pure-RL comparison).
 
 Agent observation (33 entries, float32, each scaled to order one and clipped to [-10, 10]):
 
@@ -26,12 +28,12 @@ Num    entry (per joint i = 1..3)                  unit            divided by
 
 Reward per decision: the base env's reward summed over its periods and divided by their
 number, -mean_{k,i} (e_i[k] / 10 deg)^2 (the shared RMS metric's square, up to scale), minus
-``rate_penalty * mean_i |a_i - a_prev,i|``: the residual's share of the total variation of u
+``rate_penalty * mean_i |r_i - r_prev,i| / residual_limit``: the residual's share of the total variation of u
 that the leaderboard reports as chattering (an absolute value, so small back-and-forth
 moves cost as much per volt as large ones). A failure adds the error's penalty held for the
 rest of the episode, as the metric counts it, so failing never pays. With
 ``ResidualBatch.joint_rewards`` set, ``extra["joint_reward"]`` (n, 3) holds each joint's share,
--mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |a_i - a_prev,i|, whose mean over the joints is
+-mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |r_i - r_prev,i| / ``residual_limit``, whose mean over the joints is
 the reward (what a per-joint policy learns from, :mod:`astsmc_gym.per_joint`).
 """
 
@@ -56,6 +58,7 @@ __all__ = [
     "base_controller",
     "default_residual_limit",
     "residual_features",
+    "shape_action",
 ]
 
 DECISION_PERIOD = 10  #: control periods per agent decision
@@ -70,6 +73,11 @@ def default_residual_limit(base: bool, u_max: float = U_MAX) -> float:
     ASTSMC, the whole actuator range ``u_max`` [V] without it.
     """
     return RESIDUAL_LIMIT if base else float(u_max)
+
+
+def shape_action(a: np.ndarray, power: float) -> np.ndarray:
+    """The residual in units of ``residual_limit``: sign(a) |a|^power (a itself for power 1)."""
+    return a if power == 1.0 else np.sign(a) * np.abs(a) ** power
 
 
 def base_controller(dt: float, kappa: float | None = None) -> ASTSMC:
@@ -116,6 +124,7 @@ class ResidualBatch:
         base: run ASTSMC (Table 1's gains) inside; False switches it off.
         rate_penalty: weight of the penalty on the action's change per decision.
         base_kappa: adaptation gain of the ASTSMC inside (None: Table 1's).
+        residual_power: exponent of the map from action to residual (module docstring).
     """
 
     def __init__(
@@ -129,8 +138,10 @@ class ResidualBatch:
         base: bool = True,
         rate_penalty: float = 0.0,
         base_kappa: float | None = None,
+        residual_power: float = 1.0,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
+        self.power = float(residual_power)
         self.n, self.dt, self.u_max = n, self.arm.dt, self.arm.u_max
         self.period, self.limit_v, self.rate_penalty = decision_period, residual_limit, rate_penalty
         self._astsmc = base_controller(dt, base_kappa)  # its slope and initial state serve even when it is off
@@ -201,7 +212,8 @@ class ResidualBatch:
         ``action`` is the agent's, ``(n, 3)``, finite; values beyond [-1, 1] are clipped.
         """
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        residual = a * self.limit_v
+        shaped = shape_action(a, self.power)
+        residual = shaped * self.limit_v
         n, p = self.n, self.period
         reward = np.zeros(n)
         alive = np.ones(n, dtype=bool)
@@ -231,7 +243,7 @@ class ResidualBatch:
                 failed |= newly
                 alive &= ~newly
         self._obs, self._state, self._u_prev = obs, state, u_base
-        change = np.abs(a - self._a_prev)
+        change = np.abs(shaped - shape_action(self._a_prev, self.power))
         self._a_prev = a
         reward = reward / p - self.rate_penalty * np.mean(change, axis=1)
         extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
@@ -247,8 +259,9 @@ class ResidualAgentPolicy(BatchedPolicy):
 
     It runs the same ASTSMC, builds the agent's observation with :func:`residual_features`
     every ``decision_period`` periods of each episode, holds the agent's action in between,
-    and adds ``a * residual_limit`` volts: on the base env it acts exactly as the agent did in
-    ``ThreeDofArmResidual-v0``. ``agent`` is anything with SB3's ``predict`` (a trained model).
+    and adds the residual ``residual_limit * sign(a) |a|^residual_power`` volts: on the base
+    env it acts exactly as the agent did in ``ThreeDofArmResidual-v0``. ``agent`` is anything
+    with SB3's ``predict`` (a trained model).
     """
 
     name = "residual"
@@ -261,9 +274,11 @@ class ResidualAgentPolicy(BatchedPolicy):
         base: bool = True,
         dt: float = 1e-3,
         base_kappa: float | None = None,
+        residual_power: float = 1.0,
     ) -> None:
         super().__init__(dt=dt)
         self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
+        self.power = float(residual_power)
         self._astsmc = base_controller(dt, base_kappa)
         self.controller = self._astsmc if base else None
         self._slope = self._astsmc.slope
@@ -286,6 +301,7 @@ class ResidualAgentPolicy(BatchedPolicy):
             a, _ = self.agent.predict(feats, deterministic=True)
             a_held[decide] = np.clip(np.asarray(a, dtype=np.float64).reshape(-1, N_JOINTS), -1.0, 1.0)
         u_base, (z, b_hat) = base_command(self.controller, obs, (z, b_hat))
-        u = u_base + a_held * self.limit_v
-        self.last = {"u": u, "u_base": u_base, "residual": a_held * self.limit_v}
+        residual = shape_action(a_held, self.power) * self.limit_v
+        u = u_base + residual
+        self.last = {"u": u, "u_base": u_base, "residual": residual}
         return u, (z, b_hat, u_base, a_held, count + 1)

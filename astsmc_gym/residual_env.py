@@ -11,7 +11,9 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
   then defaults to ``u_max``);
 * ``rate_penalty``: weight of the penalty on the action's change per decision (default 0);
 * ``base_kappa``: the adaptation gain kappa of the ASTSMC inside (default None: Table 1's 2;
-  see the README for why a residual needs a slower adaptation).
+  see the README for why a residual needs a slower adaptation);
+* ``residual_power``: exponent p >= 1 of the residual r = residual_limit sign(a) |a|^p
+  (default 1: linear).
 
 Action: ``Box(-1, 1, (3,), float32)``; beyond the bounds it is clipped. A zero action
 reproduces ASTSMC exactly.
@@ -49,10 +51,17 @@ class ResidualSettings(NamedTuple):
     base: bool  #: ASTSMC runs inside
     rate_penalty: float  #: weight of the penalty on |a - a_prev|
     base_kappa: float | None  #: the inside ASTSMC's adaptation gain (None: Table 1's)
+    residual_power: float = 1.0  #: exponent of the map from action to residual
 
 
 def _residual_settings(
-    decision_period: Any, residual_limit: Any, base: Any, rate_penalty: Any, u_max: float, base_kappa: Any = None
+    decision_period: Any,
+    residual_limit: Any,
+    base: Any,
+    rate_penalty: Any,
+    u_max: float,
+    base_kappa: Any = None,
+    residual_power: Any = 1.0,
 ) -> ResidualSettings:
     if not (isinstance(decision_period, int | np.integer) and decision_period >= 1):
         raise ValueError(f"decision_period: expected a positive number of control periods, got {decision_period!r}")
@@ -65,8 +74,10 @@ def _residual_settings(
     for name, v in checked:
         if not (isinstance(v, int | float | np.integer | np.floating) and np.isfinite(v) and v >= 0):
             raise ValueError(f"{name}: expected a non-negative number, got {v!r}")
+    if not (isinstance(residual_power, int | float | np.integer | np.floating) and 1 <= residual_power < np.inf):
+        raise ValueError(f"residual_power: expected a number >= 1 (1: linear), got {residual_power!r}")
     kappa = None if base_kappa is None else float(base_kappa)
-    return ResidualSettings(int(decision_period), float(limit), base, float(rate_penalty), kappa)
+    return ResidualSettings(int(decision_period), float(limit), base, float(rate_penalty), kappa, float(residual_power))
 
 
 class _ResidualMixin:
@@ -104,9 +115,10 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         base: bool = True,
         rate_penalty: float = 0.0,
         base_kappa: float | None = None,
+        residual_power: float = 1.0,
     ) -> None:
         self.residual_settings = _residual_settings(
-            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa
+            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa, residual_power
         )
         super().__init__(scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise, render_mode=render_mode)
 
@@ -130,9 +142,10 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         base: bool = True,
         rate_penalty: float = 0.0,
         base_kappa: float | None = None,
+        residual_power: float = 1.0,
     ) -> None:
         self.residual_settings = _residual_settings(
-            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa
+            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa, residual_power
         )
         super().__init__(
             num_envs=num_envs,

@@ -94,6 +94,7 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
         base,
         dt=dt,
         base_kappa=None if kappa is None else float(kappa),
+        residual_power=float(env.get("residual_power", 1.0)),
     )
 
 

@@ -86,6 +86,30 @@ def test_the_agent_acts_on_the_base_env_exactly_as_in_the_residual_env():
     assert not np.array_equal(u, rollout(ASTSMC(), "randomized", [4]).u)  # the residual did something
 
 
+def test_the_agent_with_a_power_map_acts_on_the_base_env_as_in_the_residual_env():
+    agent = LinearAgent(seed=1)
+    env = gym.make(RID, scenario="randomized", residual_power=2.0)
+    err, u = episode_traces(env, seed=4, agent=agent)
+    assert err.shape == (1, 10_000, 3)  # the whole episode, no failure
+    policy = ResidualAgentPolicy(agent, residual_power=2.0)
+    via_base = rollout(policy, "randomized", [4])
+    np.testing.assert_array_equal(err, via_base.error)
+    np.testing.assert_array_equal(u, via_base.u)
+    linear = ResidualAgentPolicy(agent)
+    assert not np.array_equal(u, rollout(linear, "randomized", [4]).u)  # the power reached the command
+
+
+def test_power_map_keeps_the_range_and_sign_and_shrinks_small_actions():
+    env = gym.make(RID, scenario="paper-nominal", residual_limit=4.0, residual_power=2.0, rate_penalty=1.0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([1.0, -0.5, 0.1], dtype=np.float32))
+    np.testing.assert_allclose(info["residual"], [4.0, -1.0, 0.04], rtol=1e-6)
+    _, r2, _, _, info2 = env.step(np.array([1.0, -0.5, -0.1], dtype=np.float32))
+    # the penalty counts the residual's change in units of the limit: |(-0.01) - 0.01| / 3 joints
+    base = np.mean([-np.mean((e / 10.0) ** 2) for e in (*info2["error_trace"][1:], info2["error"])])
+    assert r2 == pytest.approx(base - 1.0 * 0.02 / 3, rel=1e-6)
+
+
 def test_residual_is_added_before_saturation_and_held_over_the_decision():
     env = gym.make(RID, scenario="paper-nominal", residual_limit=2.0)
     env.reset(seed=0)
@@ -177,6 +201,8 @@ def test_vector_env_equals_scalar_env_and_counts_decisions():
     [
         ({"decision_period": 0}, "decision_period"),
         ({"residual_limit": -1.0}, "residual_limit"),
+        ({"residual_power": 0.5}, "residual_power"),
+        ({"residual_power": float("nan")}, "residual_power"),
         ({"base": "yes"}, "base"),
         ({"rate_penalty": float("nan")}, "rate_penalty"),
         ({"base_kappa": -2.0}, "base_kappa"),

@@ -72,7 +72,13 @@ class ValidationCallback(BaseCallback):
         r = self.residual
         agent = JointSharedAgent(self.model) if self.per_joint else self.model
         policy = ResidualAgentPolicy(
-            agent, r.decision_period, r.residual_limit, r.base, dt=self.dt, base_kappa=r.base_kappa
+            agent,
+            r.decision_period,
+            r.residual_limit,
+            r.base,
+            dt=self.dt,
+            base_kappa=r.base_kappa,
+            residual_power=r.residual_power,
         )
         r = rollout(policy, self.suite.scenario, self.suite.seeds, dt=self.dt)
         score = float(metrics.rms_score(r.error).mean())
