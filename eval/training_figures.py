@@ -2,7 +2,7 @@
 
 Run: ``python -m eval.training_figures RUN_DIR [--out DIR] [--seed SEED]`` (RUN_DIR: a run of
 ``astsmc-train`` or a shipped model's folder, e.g. ``astsmc_gym/models/residual-sac``). Writes
-``learning_curve.png`` (validation RMS [deg] against agent steps, from the run's
+``learning_curve.png`` (validation RMS [deg] against agent decisions, from the run's
 ``validation.json``, with the levels of ASTSMC (Table 1), of the base the residual was trained
 on when its adaptation gain differs, and of PID on the same validation suite drawn) and
 ``tracking_residual.png`` (the three joints on one ``randomized-test`` episode, ASTSMC alone
@@ -20,6 +20,8 @@ import numpy as np
 
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
+from astsmc_gym.params import N_JOINTS
+from astsmc_gym.per_joint import JointSharedAgent
 from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.suites import VALIDATION_SUITE, Suite, get_suite, load_suite
 from baselines.registry import load_residual_agent, make_policy
@@ -51,7 +53,7 @@ def _levels(policy: ResidualAgentPolicy, episodes: Suite) -> list[tuple[str, flo
 
 
 def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
-    """Validation RMS against agent steps of ``run``, with the levels of the reference
+    """Validation RMS against the agent's decisions in ``run``, with the levels of the reference
     controllers of its agent ``policy`` (:func:`~baselines.registry.load_residual_agent`).
     """
     import matplotlib.pyplot as plt
@@ -60,13 +62,14 @@ def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
     n = len(curve)
     suite = load_suite(VALIDATION_SUITE)
     episodes = suite.head(min(suite.episodes, 16))
-    steps = np.array([p["timesteps"] for p in curve])
+    per_joint = isinstance(policy.agent, JointSharedAgent)  # SB3 counts three timesteps per decision
+    steps = np.array([p["timesteps"] for p in curve]) / (N_JOINTS if per_joint else 1)
     rms = np.array([p["rms_deg"] for p in curve])
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(steps, rms, "o-", color="tab:red", label="ASTSMC + residual (validation)")
     for label, level, colour in _levels(policy, episodes):
         ax.axhline(level, color=colour, ls="--", label=f"{label}: {level:.2f} deg")
-    ax.set_xlabel("agent steps (decisions of 10 ms)")
+    ax.set_xlabel(f"agent decisions (of {policy.period * policy.dt * 1e3:g} ms, all joints)")
     ax.set_ylabel("RMS tracking error [deg]")
     ax.set_title(f"Learning curve, {run.name} ({n} validations of {episodes.episodes} episodes)")
     ax.grid(alpha=0.3)
