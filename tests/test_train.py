@@ -278,3 +278,22 @@ def test_shipped_models_load_and_act():
         assert action.shape == (3,) and np.all(np.isfinite(action))
         *_, info = env.step(action)
         assert np.all(np.abs(info["u"]) <= 10.0)
+
+
+def test_the_shipped_models_configs_are_what_the_documented_commands_resolve():
+    """``astsmc-train --algo sac`` (and with ``--no-base``) on ``sac.yml``'s defaults repeats
+    the shipped runs: their saved configs equal the resolved hyperparameters.
+    """
+    from baselines.registry import shipped_models
+    from train.cli import load_hyperparams
+
+    shipped = {name: yaml.safe_load((p.parent / "config.yml").read_text()) for name, p in shipped_models().items()}
+    residual = load_hyperparams("sac")
+    assert shipped["residual-sac"] == residual
+    pure = dict(residual)
+    kept = {k: v for k, v in residual["env_kwargs"].items() if k != "base_kappa"}
+    pure["env_kwargs"] = {**kept, "base": False, "residual_limit": None}
+    assert shipped["sac-pure"] == pure
+    for name, path in shipped_models().items():
+        command = (path.parent / "command.txt").read_text().split()
+        assert command[:3] == ["astsmc-train", "--algo", "sac"] and ("--no-base" in command) == (name == "sac-pure")

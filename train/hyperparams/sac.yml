@@ -3,11 +3,14 @@
 # Keys the zoo does not know: env_kwargs (passed to the env), warmup_std (std of the small
 # zero-mean actions that replace uniform sampling during learning_starts), initial_std (the
 # policy's initial action std, with its last layer zeroed: it starts at ASTSMC),
-# eval_freq / eval_episodes (validation with the shared RMS metric) and checkpoint_freq.
+# eval_freq / eval_episodes (validation with the shared RMS metric), checkpoint_freq and
+# per_joint (one policy shared by the three joints, astsmc_gym/per_joint.py: SB3 then counts
+# three timesteps per decision, so n_timesteps 7.5 M is 2.5 M decisions = 25 M env-steps).
 # These values trained the shipped residual-sac (and, with --no-base, sac-pure); see the
 # README's "Residual RL" for the runs that chose residual_limit, rate_penalty and base_kappa.
 ThreeDofArmResidual-v0:
-  n_timesteps: 2500000
+  n_timesteps: 7500000
+  per_joint: true
   policy: MlpPolicy
   n_envs: 16
   learning_rate: 0.0003
@@ -27,6 +30,6 @@ ThreeDofArmResidual-v0:
     base_kappa: 0.000609
   warmup_std: 0.1
   initial_std: 0.1
-  eval_freq: 250000
+  eval_freq: 750000
   eval_episodes: 16
-  checkpoint_freq: 500000
+  checkpoint_freq: 1500000
