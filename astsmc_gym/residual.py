@@ -34,7 +34,8 @@ moves cost as much per volt as large ones). A failure adds the error's penalty h
 rest of the episode, as the metric counts it, so failing never pays. With
 ``ResidualBatch.joint_rewards`` set, ``extra["joint_reward"]`` (n, 3) holds each joint's share,
 -mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |r_i - r_prev,i| / ``residual_limit``, whose mean over the joints is
-the reward (what a per-joint policy learns from, :mod:`astsmc_gym.per_joint`).
+the reward (what a per-joint policy learns from, :mod:`astsmc_gym.per_joint`), and
+``extra["joint_error_reward"]`` its error term alone.
 """
 
 from __future__ import annotations
@@ -248,6 +249,7 @@ class ResidualBatch:
         reward = reward / p - self.rate_penalty * np.mean(change, axis=1)
         extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
         if joint is not None:
+            extra["joint_error_reward"] = joint / p
             extra["joint_reward"] = joint / p - self.rate_penalty * change
         return StepResult(
             self.features(), reward, failed, res.truncated & ~failed, res.time, res.error, res.u, res.f, extra

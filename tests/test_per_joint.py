@@ -95,3 +95,32 @@ def test_per_joint_vec_env_is_the_native_env_split_by_joint():
     assert done.all() and all(i["TimeLimit.truncated"] for i in infos)  # 3 decisions: truncated
     np.testing.assert_array_equal(np.stack([i["terminal_observation"] for i in infos]), split_joints(ref_obs))
     assert not np.array_equal(obs, split_joints(ref_obs))  # the fresh episodes' first observations
+
+
+def test_joint_weights_scale_each_joints_error_term_not_its_rate_penalty():
+    pytest.importorskip("stable_baselines3")
+    from train.vec_env import PerJointVecEnv
+
+    w = np.array([2.0, 1.0, 0.5])
+    venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(2, rate_penalty=3.0), joint_weights=w)
+    ref = ThreeDofArmResidualVectorEnv(2, rate_penalty=3.0)
+    ref._batch.joint_rewards = True
+    venv.seed(8)
+    venv.reset()
+    ref.reset(seed=[8, 9])
+    actions = np.linspace(-0.9, 0.9, 6, dtype=np.float32)[:, None]
+    _, reward, _, _ = venv.step(actions)
+    *_, info = ref.step(actions.reshape(2, 3))
+    error_term = info["joint_error_reward"]
+    penalty = 3.0 * np.abs(actions.reshape(2, 3).astype(np.float64))  # |r - r_prev| / limit = |a| from a_prev = 0
+    np.testing.assert_allclose(info["joint_reward"], error_term - penalty, rtol=1e-6)
+    np.testing.assert_allclose(reward, (w * error_term - penalty).reshape(-1), rtol=1e-5)
+
+
+@pytest.mark.parametrize("bad", [[1.0, 2.0], [1.0, -1.0, 1.0], [1.0, float("nan"), 1.0]])
+def test_bad_joint_weights_are_refused(bad):
+    pytest.importorskip("stable_baselines3")
+    from train.vec_env import PerJointVecEnv
+
+    with pytest.raises(ValueError, match=r"joint_weights: expected 3 positive numbers, got \["):
+        PerJointVecEnv(ThreeDofArmResidualVectorEnv(1), joint_weights=bad)

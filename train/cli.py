@@ -48,6 +48,7 @@ EXTRA_KEYS = (
     "noise_type",
     "noise_std",
     "per_joint",
+    "joint_weights",
 )
 ALGOS = ("sac", "td3", "ppo")
 
@@ -154,7 +155,9 @@ def train(args: argparse.Namespace, command: str) -> Path:
     venv = ThreeDofArmResidualVectorEnv(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
     residual = venv.residual_settings
     per_joint = bool(params.get("per_joint", False))
-    env = VecMonitor(PerJointVecEnv(venv) if per_joint else NativeVecEnv(venv))
+    if params.get("joint_weights") is not None and not per_joint:
+        raise ValueError("joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
+    env = VecMonitor(PerJointVecEnv(venv, params.get("joint_weights")) if per_joint else NativeVecEnv(venv))
     env.seed(seeds[0])
     cls = ALGORITHMS[args.algo]
     kwargs = {k: v for k, v in params.items() if k not in EXTRA_KEYS}

@@ -95,9 +95,22 @@ class PerJointVecEnv(NativeVecEnv):
     """SB3's ``VecEnv`` over a native residual vector env of ``n`` episodes, as ``3 n``
     per-joint sub-envs: sub-env ``3 r + i`` is joint i of episode r (observation, action and
     reward as in :mod:`astsmc_gym.per_joint`). The three joints of an episode end together.
+
+    ``joint_weights`` (w_1, w_2, w_3) scale each joint's error term,
+    -w_i mean_k (e_i[k] / 10 deg)^2 (the rate penalty is not scaled); None is (1, 1, 1).
+    The leaderboard's metric is the mean over joints of RMS_i, whose change for a change of
+    joint i's mean square is 1 / (2 RMS_i): weights proportional to 1 / RMS_i at the operating
+    point make the sum of the joints' rewards the metric's first-order change.
     """
 
-    def __init__(self, venv: Any) -> None:
+    def __init__(self, venv: Any, joint_weights: Any = None) -> None:
+        if joint_weights is None:
+            self._weights = None
+        else:
+            w = np.asarray(joint_weights, dtype=np.float64)
+            if w.shape != (N_JOINTS,) or not (np.all(np.isfinite(w)) and np.all(w > 0)):
+                raise ValueError(f"joint_weights: expected 3 positive numbers, got {joint_weights!r}")
+            self._weights = w
         self.venv = venv
         self._batch = venv._batch
         self._batch.joint_rewards = True
@@ -119,7 +132,10 @@ class PerJointVecEnv(NativeVecEnv):
         reset at once (SB3's convention).
         """
         obs, _, term, trunc, info = self.venv.step(self._actions)
-        reward = np.asarray(info["joint_reward"], dtype=np.float32).reshape(-1)
+        joint = info["joint_reward"]
+        if self._weights is not None:
+            joint = joint + (self._weights - 1.0) * info["joint_error_reward"]
+        reward = np.asarray(joint, dtype=np.float32).reshape(-1)
         done = np.repeat(term | trunc, N_JOINTS)
         t, tr = np.repeat(term, N_JOINTS), np.repeat(trunc, N_JOINTS)
         infos: list[dict[str, Any]] = [
