@@ -19,7 +19,7 @@ ThreeDofArmResidual-v0:
   learning_starts: 5000
   train_freq: 1
   gradient_steps: 1
-  gamma: 0.99
+  gamma: 0.995
   tau: 0.005
   ent_coef: auto
   policy_kwargs:
