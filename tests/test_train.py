@@ -70,9 +70,12 @@ def test_smoke_run_writes_a_loadable_model_and_its_config(smoke):
     assert config["n_timesteps"] == 800 and config["n_envs"] == 4 and config["policy_kwargs"] == {"net_arch": [16, 16]}
     assert yaml.safe_load((smoke / "args.yml").read_text())["seed"] == 3
     assert (smoke / "command.txt").read_text().startswith("astsmc-train --algo sac --timesteps 800")
+    assert config["per_joint"] is True  # sac.yml's default: one policy for the three joints
     model = load_sb3_policy(smoke / "final_model.zip")
-    action, _ = model.predict(np.zeros((2, 33), dtype=np.float32), deterministic=True)
-    assert action.shape == (2, 3) and np.all(np.abs(action) <= 1.0)
+    action, _ = model.predict(np.zeros((6, 14), dtype=np.float32), deterministic=True)
+    assert action.shape == (6, 1) and np.all(np.abs(action) <= 1.0)
+    arm_action, _ = load_residual_agent(smoke / "final_model.zip").agent.predict(np.zeros((2, 33), np.float32))
+    assert arm_action.shape == (2, 3)
     assert list((smoke / "tb").rglob("events.out.tfevents.*"))
 
 
@@ -83,7 +86,8 @@ def test_the_agent_starts_as_astsmc(smoke):
     kappa = yaml.safe_load((smoke / "config.yml").read_text())["env_kwargs"].get("base_kappa")
     base = base_controller(1e-3, kappa)  # the ASTSMC the run composes with
     astsmc = float(metrics.rms_score(rollout(base, suite.scenario, suite.seeds).error).mean())
-    assert curve[0]["timesteps"] <= 4 * 1 and curve[0]["rms_deg"] == pytest.approx(astsmc, rel=1e-12)
+    # the first validation comes after one step of the 4 episodes x 3 joints
+    assert curve[0]["timesteps"] <= 4 * 3 and curve[0]["rms_deg"] == pytest.approx(astsmc, rel=1e-12)
     assert [p["timesteps"] for p in curve] == sorted(p["timesteps"] for p in curve)
 
 

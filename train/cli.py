@@ -181,7 +181,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
     callbacks = CallbackList(
         [
             CheckpointCallback(
-                max(1, int(params["checkpoint_freq"]) // n_envs),
+                max(1, int(params["checkpoint_freq"]) // env.num_envs),  # SB3 timesteps, over its sub-envs
                 str(out / "checkpoints"),
                 name_prefix="model",
                 save_replay_buffer=args.algo != "ppo",
