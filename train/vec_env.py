@@ -136,7 +136,8 @@ class PerJointVecEnv(NativeVecEnv):
         if self._weights is not None:
             joint = joint + (self._weights - 1.0) * info["joint_error_reward"]
         reward = np.asarray(joint, dtype=np.float32).reshape(-1)
-        done = np.repeat(term | trunc, N_JOINTS)
+        ended = term | trunc  # per episode; its three joints end together
+        done = np.repeat(ended, N_JOINTS)
         t, tr = np.repeat(term, N_JOINTS), np.repeat(trunc, N_JOINTS)
         infos: list[dict[str, Any]] = [
             {"TimeLimit.truncated": bool(tr[i] and not t[i]), "failure": bool(t[i])} for i in range(self.num_envs)
@@ -145,7 +146,6 @@ class PerJointVecEnv(NativeVecEnv):
         if done.any():
             for i in np.flatnonzero(done):
                 infos[i]["terminal_observation"] = split[i].copy()
-            ended = term | trunc
             fresh, _ = self.venv.reset(options={"reset_mask": ended})
             split[done] = split_joints(fresh)[done]
         return split, reward, done, infos
