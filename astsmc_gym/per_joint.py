@@ -28,7 +28,8 @@ Num    entry (joint i)                                       divided by
 =====  ====================================================  ==========
 
 Its reward is joint i's share of the residual env's reward: -mean_k (e_i[k] / 10 deg)^2 minus
-``rate_penalty * |a_i - a_prev,i|``; the mean of the three is the residual env's reward.
+``rate_penalty * |r_i - r_prev,i| / residual_limit``; the mean of the three is the residual
+env's reward.
 """
 
 from __future__ import annotations

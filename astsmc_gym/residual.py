@@ -28,13 +28,13 @@ Num    entry (per joint i = 1..3)                  unit            divided by
 
 Reward per decision: the base env's reward summed over its periods and divided by their
 number, -mean_{k,i} (e_i[k] / 10 deg)^2 (the shared RMS metric's square, up to scale), minus
-``rate_penalty * mean_i |r_i - r_prev,i| / residual_limit``: the residual's share of the total variation of u
-that the leaderboard reports as chattering (an absolute value, so small back-and-forth
-moves cost as much per volt as large ones). A failure adds the error's penalty held for the
+``rate_penalty * mean_i |r_i - r_prev,i| / residual_limit``: the residual's share of the
+total variation of u that the leaderboard reports as chattering (an absolute value, so small
+back-and-forth moves cost as much per volt as large ones). A failure adds the error's penalty held for the
 rest of the episode, as the metric counts it, so failing never pays. With
 ``ResidualBatch.joint_rewards`` set, ``extra["joint_reward"]`` (n, 3) holds each joint's share,
--mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |r_i - r_prev,i| / ``residual_limit``, whose mean over the joints is
-the reward (what a per-joint policy learns from, :mod:`astsmc_gym.per_joint`), and
+-mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |r_i - r_prev,i| / ``residual_limit``, whose
+mean over the joints is the reward (what a per-joint policy learns from, :mod:`astsmc_gym.per_joint`), and
 ``extra["joint_error_reward"]`` its error term alone.
 """
 

@@ -49,7 +49,7 @@ class ResidualSettings(NamedTuple):
     decision_period: int  #: control periods per decision
     residual_limit: float  #: volts of a full-scale action [V]
     base: bool  #: ASTSMC runs inside
-    rate_penalty: float  #: weight of the penalty on |a - a_prev|
+    rate_penalty: float  #: weight of the penalty on |r - r_prev| / residual_limit
     base_kappa: float | None  #: the inside ASTSMC's adaptation gain (None: Table 1's)
     residual_power: float = 1.0  #: exponent of the map from action to residual
 
