@@ -27,7 +27,7 @@ from typing import Any
 import yaml
 
 from astsmc_gym import RESIDUAL_ENV_ID
-from astsmc_gym.params import DT, N_JOINTS
+from astsmc_gym.params import DT
 from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, check_training_seeds, load_suite
 from eval.io import write_atomic
 
@@ -158,6 +158,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
     if params.get("joint_weights") is not None and not per_joint:
         raise ValueError("joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
     env = VecMonitor(PerJointVecEnv(venv, params.get("joint_weights")) if per_joint else NativeVecEnv(venv))
+    periods_per_step = residual.decision_period * n_envs / env.num_envs  # control periods per SB3 timestep
     env.seed(seeds[0])
     cls = ALGORITHMS[args.algo]
     kwargs = {k: v for k, v in params.items() if k not in EXTRA_KEYS}
@@ -187,7 +188,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
                 save_replay_buffer=args.algo != "ppo",
             ),
             ValidationCallback(suite, out, int(params["eval_freq"]), residual, DT, per_joint),
-            SpeedCallback(residual.decision_period / (N_JOINTS if per_joint else 1)),
+            SpeedCallback(periods_per_step),
         ]
     )
     total = int(params["n_timesteps"])
@@ -202,7 +203,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
     )
     wall = time.perf_counter() - t0
     model.save(out / "final_model.zip")
-    periods = remaining * residual.decision_period // (N_JOINTS if per_joint else 1)
+    periods = round(remaining * periods_per_step)
     print(
         f"trained {remaining} agent steps ({periods / 1e6:.1f} M env-steps) in {wall:.0f} s: "
         f"{periods / max(wall, 1e-9):.0f} env-steps/s; run in {out}"

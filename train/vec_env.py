@@ -37,31 +37,45 @@ class NativeVecEnv(VecEnv):
         """The seeds :meth:`seed` gave, one per episode of the native env (None: none given)."""
         return self._seeds[: self.venv.num_envs] if any(s is not None for s in self._seeds) else None
 
+    # how the native env's episodes map to SB3's sub-envs (one to one here)
+    def _view(self, obs: np.ndarray) -> np.ndarray:
+        """The sub-envs' observations from the episodes' ``(n, ...)``."""
+        return obs
+
+    def _per_sub_env(self, flags: np.ndarray) -> np.ndarray:
+        """A per-episode array as one entry per sub-env."""
+        return flags
+
+    def _rewards(self, reward: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        """The sub-envs' rewards from the native step's reward and info."""
+        return reward
+
     def reset(self) -> np.ndarray:
         """Reset every sub-env (with the seeds given to :meth:`seed`, if any)."""
         obs, _ = self.venv.reset(seed=self._venv_seeds())
         self._reset_seeds()
-        return obs
+        return self._view(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Remember the actions for :meth:`step_wait`."""
-        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
+        """Remember the actions for :meth:`step_wait`, one row per episode of the native env."""
+        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.venv.num_envs, -1)
 
     def step_wait(self) -> VecEnvStepReturn:
         """Step all sub-envs; finished ones are reset at once (SB3's convention)."""
-        obs, reward, term, trunc, _ = self.venv.step(self._actions)
-        done = term | trunc
+        obs, reward, term, trunc, info = self.venv.step(self._actions)
+        ended = term | trunc  # per episode of the native env
+        done, t, tr = self._per_sub_env(ended), self._per_sub_env(term), self._per_sub_env(trunc)
         infos: list[dict[str, Any]] = [
-            {"TimeLimit.truncated": bool(trunc[i] and not term[i]), "failure": bool(term[i])}
-            for i in range(self.num_envs)
+            {"TimeLimit.truncated": bool(tr[i] and not t[i]), "failure": bool(t[i])} for i in range(self.num_envs)
         ]
+        view = self._view(obs)
         if done.any():
             for i in np.flatnonzero(done):
-                infos[i]["terminal_observation"] = obs[i].copy()
-            fresh, _ = self.venv.reset(options={"reset_mask": done})
-            obs = obs.copy()
-            obs[done] = fresh[done]
-        return obs, reward.astype(np.float32), done, infos
+                infos[i]["terminal_observation"] = view[i].copy()
+            fresh, _ = self.venv.reset(options={"reset_mask": ended})
+            view = view.copy()
+            view[done] = self._view(fresh)[done]
+        return view, self._rewards(reward, info).astype(np.float32), done, infos
 
     def close(self) -> None:
         """Close the underlying env."""
@@ -112,40 +126,21 @@ class PerJointVecEnv(NativeVecEnv):
                 raise ValueError(f"joint_weights: expected 3 positive numbers, got {joint_weights!r}")
             self._weights = w
         self.venv = venv
-        self._batch = venv._batch
-        self._batch.joint_rewards = True
+        venv._batch.joint_rewards = True
         VecEnv.__init__(self, N_JOINTS * venv.num_envs, joint_observation_space(), joint_action_space())
         self._actions = None
 
-    def reset(self) -> np.ndarray:
-        """Reset every episode (with the seeds given to :meth:`seed`, if any)."""
-        obs, _ = self.venv.reset(seed=self._venv_seeds())
-        self._reset_seeds()
+    def _view(self, obs: np.ndarray) -> np.ndarray:
+        """Joint i of episode r is sub-env ``3 r + i``."""
         return split_joints(obs)
 
-    def step_async(self, actions: np.ndarray) -> None:
-        """Gather the per-joint actions into the episodes' (n, 3)."""
-        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.venv.num_envs, N_JOINTS)
+    def _per_sub_env(self, flags: np.ndarray) -> np.ndarray:
+        """The three joints of an episode end together."""
+        return np.repeat(flags, N_JOINTS)
 
-    def step_wait(self) -> VecEnvStepReturn:
-        """Step all episodes; each joint gets its share of the reward; finished episodes are
-        reset at once (SB3's convention).
-        """
-        obs, _, term, trunc, info = self.venv.step(self._actions)
+    def _rewards(self, reward: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        """Each joint's share of the reward, its error term weighted by ``joint_weights``."""
         joint = info["joint_reward"]
         if self._weights is not None:
             joint = joint + (self._weights - 1.0) * info["joint_error_reward"]
-        reward = np.asarray(joint, dtype=np.float32).reshape(-1)
-        ended = term | trunc  # per episode; its three joints end together
-        done = np.repeat(ended, N_JOINTS)
-        t, tr = np.repeat(term, N_JOINTS), np.repeat(trunc, N_JOINTS)
-        infos: list[dict[str, Any]] = [
-            {"TimeLimit.truncated": bool(tr[i] and not t[i]), "failure": bool(t[i])} for i in range(self.num_envs)
-        ]
-        split = split_joints(obs)
-        if done.any():
-            for i in np.flatnonzero(done):
-                infos[i]["terminal_observation"] = split[i].copy()
-            fresh, _ = self.venv.reset(options={"reset_mask": ended})
-            split[done] = split_joints(fresh)[done]
-        return split, reward, done, infos
+        return np.asarray(joint).reshape(-1)
