@@ -27,6 +27,10 @@ Num    entry (joint i)                                       divided by
 11-13  one-hot code of the joint (1, 0, 0), (0, 1, 0), ...   1
 =====  ====================================================  ==========
 
+With the residual env's ``observer`` (39 entries), joint i's two extra entries (its error
+integral and disturbance estimate, rows 33 + i and 36 + i) come after entry 10, and the code
+is at 13-15 (16 entries).
+
 Its reward is joint i's share of the residual env's reward: -mean_k (e_i[k] / 10 deg)^2 minus
 ``rate_penalty * |r_i - r_prev,i| / residual_limit``; the mean of the three is the residual
 env's reward.
@@ -40,7 +44,7 @@ import numpy as np
 from gymnasium import spaces
 
 from astsmc_gym.params import N_JOINTS
-from astsmc_gym.residual import FEATURE_CLIP, RESIDUAL_OBS_SIZE
+from astsmc_gym.residual import FEATURE_CLIP, OBSERVER_OBS_SIZE, RESIDUAL_OBS_SIZE
 
 __all__ = [
     "JOINT_OBS_SIZE",
@@ -56,9 +60,11 @@ JOINT_OBS_SIZE = PER_JOINT_FEATURES + N_JOINTS  #: those and the joint's one-hot
 _ONE_HOT = np.eye(N_JOINTS, dtype=np.float32)
 
 
-def joint_observation_space() -> spaces.Box:
-    """The per-joint policy's observation space, ``Box(-10, 10, (14,))``."""
-    return spaces.Box(-FEATURE_CLIP, FEATURE_CLIP, (JOINT_OBS_SIZE,), np.float32)
+def joint_observation_space(residual_obs_size: int = RESIDUAL_OBS_SIZE) -> spaces.Box:
+    """The per-joint policy's observation space for a residual observation of
+    ``residual_obs_size`` entries: ``Box(-10, 10, (14,))`` (16 with the observer's 39).
+    """
+    return spaces.Box(-FEATURE_CLIP, FEATURE_CLIP, (residual_obs_size // N_JOINTS + N_JOINTS,), np.float32)
 
 
 def joint_action_space() -> spaces.Box:
@@ -67,16 +73,19 @@ def joint_action_space() -> spaces.Box:
 
 
 def split_joints(features: np.ndarray) -> np.ndarray:
-    """Residual observations ``(m, 33)`` as per-joint observations ``(3 m, 14)``: row
-    ``3 r + i`` is joint i of observation r (the table in the module docstring).
+    """Residual observations ``(m, 33)`` as per-joint observations ``(3 m, 14)`` (``(m, 39)``
+    as ``(3 m, 16)``): row ``3 r + i`` is joint i of observation r (the table in the module
+    docstring).
     """
     f = np.asarray(features, dtype=np.float32)
-    if f.ndim != 2 or f.shape[1] != RESIDUAL_OBS_SIZE:
-        raise ValueError(f"features: expected shape (m, {RESIDUAL_OBS_SIZE}), got {f.shape}")
-    m = f.shape[0]
-    per_joint = f.reshape(m, PER_JOINT_FEATURES, N_JOINTS).transpose(0, 2, 1)  # (m, 3, 11)
+    if f.ndim != 2 or f.shape[1] not in (RESIDUAL_OBS_SIZE, OBSERVER_OBS_SIZE):
+        raise ValueError(
+            f"features: expected shape (m, {RESIDUAL_OBS_SIZE}) or (m, {OBSERVER_OBS_SIZE}) (observer), got {f.shape}"
+        )
+    m, per = f.shape[0], f.shape[1] // N_JOINTS
+    per_joint = f.reshape(m, per, N_JOINTS).transpose(0, 2, 1)  # (m, 3, 11 or 13)
     codes = np.broadcast_to(_ONE_HOT, (m, N_JOINTS, N_JOINTS))
-    return np.concatenate((per_joint, codes), axis=2).reshape(m * N_JOINTS, JOINT_OBS_SIZE)
+    return np.concatenate((per_joint, codes), axis=2).reshape(m * N_JOINTS, per + N_JOINTS)
 
 
 def merge_joint_actions(actions: np.ndarray) -> np.ndarray:
@@ -88,9 +97,10 @@ def merge_joint_actions(actions: np.ndarray) -> np.ndarray:
 
 
 class JointSharedAgent:
-    """A per-joint agent (anything with SB3's ``predict``, trained on 14 entries and one
-    action) as an agent of the residual env: ``predict`` takes residual observations
-    ``(m, 33)`` or ``(33,)`` and returns the three joints' actions ``(m, 3)`` or ``(3,)``.
+    """A per-joint agent (anything with SB3's ``predict``, trained on 14 entries, or 16 with
+    the observer, and one action) as an agent of the residual env: ``predict`` takes residual
+    observations ``(m, 33)`` or ``(33,)`` (39 with the observer) and returns the three
+    joints' actions ``(m, 3)`` or ``(3,)``.
     """
 
     def __init__(self, agent: Any) -> None:
@@ -102,6 +112,6 @@ class JointSharedAgent:
         """The three joints' actions from one call of the per-joint agent (SB3's signature)."""
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
-        a, _ = self.agent.predict(split_joints(obs.reshape(-1, RESIDUAL_OBS_SIZE)), deterministic=deterministic)
+        a, _ = self.agent.predict(split_joints(obs.reshape(-1, obs.shape[-1])), deterministic=deterministic)
         merged = merge_joint_actions(a)
         return (merged[0] if single else merged), None

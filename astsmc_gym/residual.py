@@ -24,7 +24,22 @@ Num    entry (per joint i = 1..3)                  unit            divided by
 24-26  ASTSMC's estimate b_hat                     1/s             300
 27-29  ASTSMC's last command u (unsaturated)       V               10
 30-32  the agent's previous action                 -               1
+33-35  leaky integral of e (``observer`` only)      deg s           5
+36-38  disturbance estimate d_hat / a (``observer``) V              1
 =====  ==========================================  ==============  ==========
+
+With ``observer=True`` the agent also gets what a memoryless policy cannot compute from one
+observation (39 entries in all):
+
+* the error's leaky integral I[k] = lambda I[k-1] + dt e[k-1], lambda = exp(-dt / 1 s), over
+  the observations the controller acted on: integral action, so the agent can remove a steady
+  offset itself (e from the observation, noise included);
+* a disturbance observer over the last decision's window of m periods,
+  d_hat = (theta_d[k] - theta_d[k-m]) / (m dt) - mean_window(a u + b_nom theta_d + c theta),
+  the acceleration the nominal model (the paper's a, c and nominal b) does not explain:
+  (b - b_nom) theta_d + f, averaged over the window. It is given in volts, d_hat / a_i, the
+  command that would cancel it; zero at an episode's first decision. u is the command sent
+  (ASTSMC's and the residual, before saturation), so a saturated actuator shows up in it.
 
 Reward per decision: the base env's reward summed over its periods and divided by their
 number, -mean_{k,i} (e_i[k] / 10 deg)^2 (the shared RMS metric's square, up to scale), minus
@@ -40,24 +55,29 @@ mean over the joints is the reward (what a per-joint policy learns from, :mod:`a
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from astsmc_gym.core import REWARD_SCALE_DEG, ArmBatch, StepResult
-from astsmc_gym.params import N_JOINTS, U_MAX
+from astsmc_gym.params import B_NOMINAL, N_JOINTS, U_MAX, A, C
 from baselines.base import BatchedPolicy, Observation, split_observation
 from baselines.smc import ASTSMC
 
 __all__ = [
     "DECISION_PERIOD",
+    "OBSERVER_OBS_SIZE",
     "RESIDUAL_LIMIT",
     "RESIDUAL_OBS_SIZE",
+    "ObserverMemory",
     "ResidualAgentPolicy",
     "ResidualBatch",
     "base_command",
     "base_controller",
     "default_residual_limit",
+    "observer_features",
+    "observer_period",
+    "observer_restart",
     "residual_features",
     "shape_action",
 ]
@@ -65,8 +85,11 @@ __all__ = [
 DECISION_PERIOD = 10  #: control periods per agent decision
 RESIDUAL_LIMIT = 3.0  #: volts of a full-scale residual action [V]
 RESIDUAL_OBS_SIZE = 33
+OBSERVER_OBS_SIZE = 39  #: with ``observer=True``: the error's integral and the disturbance estimate
 FEATURE_CLIP = 10.0
+ERROR_LEAK_S = 1.0  #: time constant of the error's leaky integral [s]
 _SCALES = np.repeat([10.0, 100.0, 45.0, 100.0, 1000.0, 100.0, 100.0, 1000.0, 300.0, 10.0, 1.0], N_JOINTS)
+_OBSERVER_SCALES = np.repeat([5.0, 1.0], N_JOINTS)  # deg s, V
 
 
 def default_residual_limit(base: bool, u_max: float = U_MAX) -> float:
@@ -114,6 +137,57 @@ def residual_features(
     return np.clip(raw / _SCALES, -FEATURE_CLIP, FEATURE_CLIP).astype(np.float32)
 
 
+class ObserverMemory(NamedTuple):
+    """What the ``observer`` entries remember between observations, arrays ``(n, 3)``
+    (``periods``: ``(n, 1)``); see the module docstring.
+    """
+
+    integral: np.ndarray  #: leaky integral of the error [deg s]
+    model_sum: np.ndarray  #: sum over the window of a u + b_nom theta_d + c theta [deg/s^2]
+    rate0: np.ndarray  #: theta_d at the window's start [deg/s]
+    periods: np.ndarray  #: periods in the window
+
+    @classmethod
+    def zeros(cls, n: int) -> ObserverMemory:
+        """A fresh memory for ``n`` episodes."""
+        return cls(np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)), np.zeros((n, 1)))
+
+    def rows(self, rows: np.ndarray | slice) -> ObserverMemory:
+        """The memory of ``rows`` (copies for an index array)."""
+        return ObserverMemory(*(x[rows] for x in self))
+
+    def assign(self, rows: np.ndarray | slice, other: ObserverMemory) -> None:
+        """Write ``other`` into ``rows``, in place."""
+        for mine, theirs in zip(self, other, strict=True):
+            mine[rows] = theirs
+
+
+def observer_period(mem: ObserverMemory, obs: Observation, command: np.ndarray, dt: float) -> ObserverMemory:
+    """The memory after one control period that started at ``obs`` under ``command`` [V]."""
+    e = obs.theta_ref - obs.theta
+    leak = np.exp(-dt / ERROR_LEAK_S)
+    model = A * command + B_NOMINAL * obs.theta_d + C * obs.theta
+    return ObserverMemory(leak * mem.integral + dt * e, mem.model_sum + model, mem.rate0, mem.periods + 1.0)
+
+
+def observer_restart(mem: ObserverMemory, obs: Observation, fresh: bool = False) -> ObserverMemory:
+    """The memory with a new window starting at ``obs`` (a decision); ``fresh`` also clears
+    the integral (an episode's start).
+    """
+    integral = np.zeros_like(mem.integral) if fresh else mem.integral
+    return ObserverMemory(integral, np.zeros_like(mem.model_sum), obs.theta_d.copy(), np.zeros_like(mem.periods))
+
+
+def observer_features(mem: ObserverMemory, obs: Observation, dt: float) -> np.ndarray:
+    """The ``observer`` entries 33-38 (scaled and clipped as the others, float32) at ``obs``,
+    the end of the window in ``mem``.
+    """
+    m = np.maximum(mem.periods, 1.0)
+    d_hat = np.where(mem.periods > 0, (obs.theta_d - mem.rate0) / (m * dt) - mem.model_sum / m, 0.0)
+    raw = np.concatenate((mem.integral, d_hat / A), axis=1)
+    return np.clip(raw / _OBSERVER_SCALES, -FEATURE_CLIP, FEATURE_CLIP).astype(np.float32)
+
+
 class ResidualBatch:
     """``n`` episodes of the arm with ASTSMC inside and an agent deciding every
     ``decision_period`` periods; the same interface as :class:`~astsmc_gym.core.ArmBatch`.
@@ -126,6 +200,7 @@ class ResidualBatch:
         rate_penalty: weight of the penalty on the action's change per decision.
         base_kappa: adaptation gain of the ASTSMC inside (None: Table 1's).
         residual_power: exponent of the map from action to residual (module docstring).
+        observer: add the error's integral and the disturbance estimate (entries 33-38).
     """
 
     def __init__(
@@ -140,8 +215,10 @@ class ResidualBatch:
         rate_penalty: float = 0.0,
         base_kappa: float | None = None,
         residual_power: float = 1.0,
+        observer: bool = False,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
+        self._mem = ObserverMemory.zeros(n) if observer else None
         self.power = float(residual_power)
         self.n, self.dt, self.u_max = n, self.arm.dt, self.arm.u_max
         self.period, self.limit_v, self.rate_penalty = decision_period, residual_limit, rate_penalty
@@ -191,9 +268,13 @@ class ResidualBatch:
     def features(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
         """The agent's observation of ``rows``."""
         z, b_hat = self._state
-        return residual_features(
+        feats = residual_features(
             self._obs[rows], z[rows], b_hat[rows], self._u_prev[rows], self._a_prev[rows], self._slope
         )
+        if self._mem is None:
+            return feats
+        extra = observer_features(self._mem.rows(rows), split_observation(self._obs[rows]), self.dt)
+        return np.concatenate((feats, extra), axis=1)
 
     def load(self, rows: np.ndarray, episodes: list[Any], noise_seeds: list[int], limits: list[int]) -> Any:
         """Start episodes (see :meth:`ArmBatch.load`); returns (agent observation, f) of ``rows``."""
@@ -205,6 +286,8 @@ class ResidualBatch:
         self._state[0][rows], self._state[1][rows] = fresh_z, fresh_b
         self._u_prev[rows] = 0.0
         self._a_prev[rows] = 0.0
+        if self._mem is not None:
+            self._mem.assign(rows, observer_restart(self._mem.rows(rows), split_observation(obs), fresh=True))
         return self.features(rows), f
 
     def step(self, action: np.ndarray) -> StepResult:
@@ -221,14 +304,18 @@ class ResidualBatch:
         failed = np.zeros(n, dtype=bool)
         error_trace = np.empty((n, p, N_JOINTS))
         u_trace = np.empty((n, p, N_JOINTS))
-        obs, state, u_base = self._obs, self._state, self._u_prev
+        obs, state, u_base, mem = self._obs, self._state, self._u_prev, self._mem
         joint = np.zeros((n, N_JOINTS)) if self.joint_rewards else None
         res = None
         for k in range(p):
             error_trace[:, k] = self.arm.error()
-            u_base, state = base_command(self.controller, split_observation(obs), state)
+            parts = split_observation(obs)
+            u_base, state = base_command(self.controller, parts, state)
+            command = u_base + residual
+            if mem is not None:
+                mem = observer_period(mem, parts, command, self.dt)
             # the command as a policy of the base env sends it: float32 (so the two agree bit for bit)
-            res = self.arm.step((u_base + residual).astype(np.float32))
+            res = self.arm.step(command.astype(np.float32))
             u_trace[:, k] = res.u
             obs = res.obs
             reward += np.where(alive, res.reward, 0.0)
@@ -243,7 +330,7 @@ class ResidualBatch:
                     joint += np.where(newly[:, None], per * remaining[:, None], 0.0)
                 failed |= newly
                 alive &= ~newly
-        self._obs, self._state, self._u_prev = obs, state, u_base
+        self._obs, self._state, self._u_prev, self._mem = obs, state, u_base, mem
         change = np.abs(shaped - shape_action(self._a_prev, self.power))
         self._a_prev = a
         reward = reward / p - self.rate_penalty * np.mean(change, axis=1)
@@ -251,9 +338,10 @@ class ResidualBatch:
         if joint is not None:
             extra["joint_error_reward"] = joint / p
             extra["joint_reward"] = joint / p - self.rate_penalty * change
-        return StepResult(
-            self.features(), reward, failed, res.truncated & ~failed, res.time, res.error, res.u, res.f, extra
-        )
+        feats = self.features()
+        if mem is not None:  # the next decision's window starts here
+            self._mem = observer_restart(mem, split_observation(obs))
+        return StepResult(feats, reward, failed, res.truncated & ~failed, res.time, res.error, res.u, res.f, extra)
 
 
 class ResidualAgentPolicy(BatchedPolicy):
@@ -277,22 +365,43 @@ class ResidualAgentPolicy(BatchedPolicy):
         dt: float = 1e-3,
         base_kappa: float | None = None,
         residual_power: float = 1.0,
+        observer: bool = False,
     ) -> None:
         super().__init__(dt=dt)
         self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
-        self.power = float(residual_power)
+        self.power, self.observer = float(residual_power), bool(observer)
         self._astsmc = base_controller(dt, base_kappa)
         self.controller = self._astsmc if base else None
         self._slope = self._astsmc.slope
 
+    @classmethod
+    def from_settings(cls, agent: Any, settings: Any, dt: float) -> ResidualAgentPolicy:
+        """The policy of an agent trained on a residual env with ``settings`` (its
+        :class:`~astsmc_gym.residual_env.ResidualSettings`).
+        """
+        return cls(
+            agent,
+            settings.decision_period,
+            settings.residual_limit,
+            settings.base,
+            dt=dt,
+            base_kappa=settings.base_kappa,
+            residual_power=settings.residual_power,
+            observer=settings.observer,
+        )
+
     def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
-        """ASTSMC's (z, b_hat), the last command, the held action and the period counter."""
+        """ASTSMC's (z, b_hat), the last command, the held action and the period counter,
+        then the :class:`ObserverMemory` with ``observer``.
+        """
         z, b_hat = self._astsmc.initial_state(n)
-        return z, b_hat, np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS))
+        own = (z, b_hat, np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)))
+        return own + (tuple(ObserverMemory.zeros(n)) if self.observer else ())
 
     def control(self, obs: Any, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """One control period (see the class docstring)."""
-        z, b_hat, u_prev, a_held, count = state
+        z, b_hat, u_prev, a_held, count = state[:5]
+        mem = ObserverMemory(*state[5:]) if self.observer else None
         raw = np.concatenate(obs, axis=1)  # back to the (n, 15) layout
         decide = count[:, 0] % self.period == 0
         a_held = a_held.copy()
@@ -300,10 +409,16 @@ class ResidualAgentPolicy(BatchedPolicy):
             feats = residual_features(
                 raw[decide], z[decide], b_hat[decide], u_prev[decide], a_held[decide], self._slope
             )
+            if mem is not None:
+                seen = Observation(*(x[decide] for x in obs))
+                feats = np.concatenate((feats, observer_features(mem.rows(decide), seen, self.dt)), axis=1)
+                mem = ObserverMemory(*(x.copy() for x in mem))
+                mem.assign(decide, observer_restart(mem.rows(decide), seen))
             a, _ = self.agent.predict(feats, deterministic=True)
             a_held[decide] = np.clip(np.asarray(a, dtype=np.float64).reshape(-1, N_JOINTS), -1.0, 1.0)
         u_base, (z, b_hat) = base_command(self.controller, obs, (z, b_hat))
         residual = shape_action(a_held, self.power) * self.limit_v
         u = u_base + residual
         self.last = {"u": u, "u_base": u_base, "residual": residual}
-        return u, (z, b_hat, u_base, a_held, count + 1)
+        own = (z, b_hat, u_base, a_held, count + 1)
+        return u, own + (tuple(observer_period(mem, obs, u, self.dt)) if mem is not None else ())

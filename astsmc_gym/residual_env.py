@@ -13,7 +13,9 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
 * ``base_kappa``: the adaptation gain kappa of the ASTSMC inside (default None: Table 1's 2;
   see the README for why a residual needs a slower adaptation);
 * ``residual_power``: exponent p >= 1 of the residual r = residual_limit sign(a) |a|^p
-  (default 1: linear).
+  (default 1: linear);
+* ``observer``: True adds the error's leaky integral and a disturbance estimate to the
+  observation (39 entries instead of 33; default False).
 
 Action: ``Box(-1, 1, (3,), float32)``; beyond the bounds it is clipped. A zero action
 reproduces ASTSMC exactly.
@@ -33,6 +35,7 @@ from astsmc_gym.params import DT, N_JOINTS, U_MAX
 from astsmc_gym.residual import (
     DECISION_PERIOD,
     FEATURE_CLIP,
+    OBSERVER_OBS_SIZE,
     RESIDUAL_OBS_SIZE,
     ResidualBatch,
     default_residual_limit,
@@ -40,7 +43,7 @@ from astsmc_gym.residual import (
 from astsmc_gym.scenarios import Scenario
 from astsmc_gym.vector_env import ThreeDofArmVectorEnv
 
-__all__ = ["ResidualSettings", "ThreeDofArmResidualEnv", "ThreeDofArmResidualVectorEnv"]
+__all__ = ["ResidualSettings", "ThreeDofArmResidualEnv", "ThreeDofArmResidualVectorEnv", "residual_settings"]
 
 
 class ResidualSettings(NamedTuple):
@@ -52,21 +55,34 @@ class ResidualSettings(NamedTuple):
     rate_penalty: float  #: weight of the penalty on |r - r_prev| / residual_limit
     base_kappa: float | None  #: the inside ASTSMC's adaptation gain (None: Table 1's)
     residual_power: float = 1.0  #: exponent of the map from action to residual
+    observer: bool = False  #: the observation has the error's integral and the disturbance estimate
+
+    @property
+    def obs_size(self) -> int:
+        """Entries of the agent's observation: 33, or 39 with the observer."""
+        return OBSERVER_OBS_SIZE if self.observer else RESIDUAL_OBS_SIZE
 
 
-def _residual_settings(
-    decision_period: Any,
-    residual_limit: Any,
-    base: Any,
-    rate_penalty: Any,
-    u_max: float,
+def residual_settings(
+    decision_period: Any = DECISION_PERIOD,
+    residual_limit: Any = None,
+    base: Any = True,
+    rate_penalty: Any = 0.0,
+    u_max: float = U_MAX,
     base_kappa: Any = None,
     residual_power: Any = 1.0,
+    observer: Any = False,
 ) -> ResidualSettings:
+    """The residual env's own arguments (module docstring), checked.
+
+    Raises:
+        ValueError: naming the argument and what is valid.
+    """
     if not (isinstance(decision_period, int | np.integer) and decision_period >= 1):
         raise ValueError(f"decision_period: expected a positive number of control periods, got {decision_period!r}")
-    if not isinstance(base, bool):
-        raise ValueError(f"base: expected True (ASTSMC inside) or False, got {base!r}")
+    for name, flag in (("base", base), ("observer", observer)):
+        if not isinstance(flag, bool):
+            raise ValueError(f"{name}: expected True or False, got {flag!r}")
     limit = default_residual_limit(base, u_max) if residual_limit is None else residual_limit
     checked = [("residual_limit", limit), ("rate_penalty", rate_penalty)]
     if base_kappa is not None:
@@ -77,7 +93,9 @@ def _residual_settings(
     if not (isinstance(residual_power, int | float | np.integer | np.floating) and 1 <= residual_power < np.inf):
         raise ValueError(f"residual_power: expected a number >= 1 (1: linear), got {residual_power!r}")
     kappa = None if base_kappa is None else float(base_kappa)
-    return ResidualSettings(int(decision_period), float(limit), base, float(rate_penalty), kappa, float(residual_power))
+    return ResidualSettings(
+        int(decision_period), float(limit), base, float(rate_penalty), kappa, float(residual_power), observer
+    )
 
 
 class _ResidualMixin:
@@ -91,7 +109,7 @@ class _ResidualMixin:
     def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
         return (
             spaces.Box(-1.0, 1.0, (N_JOINTS,), np.float32),
-            spaces.Box(-FEATURE_CLIP, FEATURE_CLIP, (RESIDUAL_OBS_SIZE,), np.float32),
+            spaces.Box(-FEATURE_CLIP, FEATURE_CLIP, (self.residual_settings.obs_size,), np.float32),
         )
 
     def _make_batch(self, n: int) -> ResidualBatch:
@@ -116,9 +134,10 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         rate_penalty: float = 0.0,
         base_kappa: float | None = None,
         residual_power: float = 1.0,
+        observer: bool = False,
     ) -> None:
-        self.residual_settings = _residual_settings(
-            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa, residual_power
+        self.residual_settings = residual_settings(
+            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa, residual_power, observer
         )
         super().__init__(scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise, render_mode=render_mode)
 
@@ -143,9 +162,10 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         rate_penalty: float = 0.0,
         base_kappa: float | None = None,
         residual_power: float = 1.0,
+        observer: bool = False,
     ) -> None:
-        self.residual_settings = _residual_settings(
-            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa, residual_power
+        self.residual_settings = residual_settings(
+            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa, residual_power, observer
         )
         super().__init__(
             num_envs=num_envs,

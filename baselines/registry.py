@@ -66,7 +66,8 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     """
     import yaml
 
-    from astsmc_gym.residual import DECISION_PERIOD, ResidualAgentPolicy, default_residual_limit
+    from astsmc_gym.residual import ResidualAgentPolicy
+    from astsmc_gym.residual_env import ResidualSettings, residual_settings
     from eval.models import load_sb3_policy
 
     p = Path(path)
@@ -78,24 +79,17 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     except yaml.YAMLError as e:
         raise ValueError(f"residual model {str(p)!r}: config.yml is not valid YAML ({e})") from None
     env = dict(cfg.get("env_kwargs") or {})
-    base = bool(env.get("base", True))
-    limit = env.get("residual_limit")
-    limit = default_residual_limit(base) if limit is None else float(limit)
-    kappa = env.get("base_kappa")
+    own = {k: env[k] for k in ResidualSettings._fields if k in env}
+    try:
+        settings = residual_settings(**own)
+    except ValueError as e:
+        raise ValueError(f"residual model {str(p)!r}: config.yml's env_kwargs: {e}") from None
     agent = load_sb3_policy(p)
     if cfg.get("per_joint", False):
         from astsmc_gym.per_joint import JointSharedAgent
 
         agent = JointSharedAgent(agent)
-    return ResidualAgentPolicy(
-        agent,
-        int(env.get("decision_period", DECISION_PERIOD)),
-        limit,
-        base,
-        dt=dt,
-        base_kappa=None if kappa is None else float(kappa),
-        residual_power=float(env.get("residual_power", 1.0)),
-    )
+    return ResidualAgentPolicy.from_settings(agent, settings, dt)
 
 
 def make_policy(spec: str, dt: float = DT) -> Any:

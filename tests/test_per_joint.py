@@ -5,24 +5,32 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from astsmc_gym.per_joint import JOINT_OBS_SIZE, JointSharedAgent, merge_joint_actions, split_joints
-from astsmc_gym.residual import RESIDUAL_OBS_SIZE
+from astsmc_gym.per_joint import (
+    JOINT_OBS_SIZE,
+    JointSharedAgent,
+    joint_observation_space,
+    merge_joint_actions,
+    split_joints,
+)
+from astsmc_gym.residual import OBSERVER_OBS_SIZE, RESIDUAL_OBS_SIZE
 from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
 
 
-def test_split_joints_puts_each_joints_entries_and_code_in_its_row():
+@pytest.mark.parametrize(("size", "per"), [(RESIDUAL_OBS_SIZE, 11), (OBSERVER_OBS_SIZE, 13)])
+def test_split_joints_puts_each_joints_entries_and_code_in_its_row(size, per):
     rng = np.random.default_rng(0)
-    feats = rng.normal(size=(4, RESIDUAL_OBS_SIZE)).astype(np.float32)
+    feats = rng.normal(size=(4, size)).astype(np.float32)
     rows = split_joints(feats)
-    assert rows.shape == (12, JOINT_OBS_SIZE) and rows.dtype == np.float32
+    assert rows.shape == (12, per + 3) and rows.dtype == np.float32
+    assert joint_observation_space(size).shape == (per + 3,)
     for r in range(4):
         for i in range(3):
-            np.testing.assert_array_equal(rows[3 * r + i, :11], feats[r, i::3])
-            np.testing.assert_array_equal(rows[3 * r + i, 11:], np.eye(3)[i])
+            np.testing.assert_array_equal(rows[3 * r + i, :per], feats[r, i::3])
+            np.testing.assert_array_equal(rows[3 * r + i, per:], np.eye(3)[i])
 
 
 def test_split_joints_refuses_a_wrong_shape():
-    with pytest.raises(ValueError, match=r"expected shape \(m, 33\), got \(2, 30\)"):
+    with pytest.raises(ValueError, match=r"expected shape \(m, 33\) or \(m, 39\) \(observer\), got \(2, 30\)"):
         split_joints(np.zeros((2, 30)))
     with pytest.raises(ValueError, match="expected 3 m per-joint actions, got 4"):
         merge_joint_actions(np.zeros(4))
@@ -72,14 +80,16 @@ def test_joint_rewards_are_not_computed_unless_asked():
     assert "joint_reward" not in env.step(np.zeros((2, 3), dtype=np.float32))[4]
 
 
-def test_per_joint_vec_env_is_the_native_env_split_by_joint():
+@pytest.mark.parametrize("observer", [False, True])
+def test_per_joint_vec_env_is_the_native_env_split_by_joint(observer):
     pytest.importorskip("stable_baselines3")
     from train.vec_env import PerJointVecEnv
 
-    venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(2, max_episode_steps=3))
-    ref = ThreeDofArmResidualVectorEnv(2, max_episode_steps=3)
+    venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(2, max_episode_steps=3, observer=observer))
+    ref = ThreeDofArmResidualVectorEnv(2, max_episode_steps=3, observer=observer)
     ref._batch.joint_rewards = True
-    assert venv.num_envs == 6 and venv.observation_space.shape == (JOINT_OBS_SIZE,) and venv.action_space.shape == (1,)
+    size = 16 if observer else JOINT_OBS_SIZE
+    assert venv.num_envs == 6 and venv.observation_space.shape == (size,) and venv.action_space.shape == (1,)
     venv.seed(5)
     obs = venv.reset()
     ref_obs, _ = ref.reset(seed=[5, 6])

@@ -12,7 +12,13 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 import astsmc_gym
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
-from astsmc_gym.residual import RESIDUAL_OBS_SIZE, ResidualAgentPolicy, residual_features
+from astsmc_gym.residual import (
+    OBSERVER_OBS_SIZE,
+    RESIDUAL_OBS_SIZE,
+    ResidualAgentPolicy,
+    ResidualBatch,
+    residual_features,
+)
 from baselines.smc import ASTSMC, KAPPA_RAD
 
 RID = astsmc_gym.RESIDUAL_ENV_ID
@@ -21,8 +27,8 @@ RID = astsmc_gym.RESIDUAL_ENV_ID
 class LinearAgent:
     """A fixed, deterministic stand-in for a trained agent: a = tanh(W x)."""
 
-    def __init__(self, seed: int = 0, scale: float = 0.3) -> None:
-        self.w = np.random.default_rng(seed).normal(0, scale, (3, RESIDUAL_OBS_SIZE))
+    def __init__(self, seed: int = 0, scale: float = 0.3, size: int = RESIDUAL_OBS_SIZE) -> None:
+        self.w = np.random.default_rng(seed).normal(0, scale, (3, size))
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         x = np.asarray(obs, dtype=np.float64)
@@ -97,6 +103,64 @@ def test_the_agent_with_a_power_map_acts_on_the_base_env_as_in_the_residual_env(
     np.testing.assert_array_equal(u, via_base.u)
     linear = ResidualAgentPolicy(agent)
     assert not np.array_equal(u, rollout(linear, "randomized", [4]).u)  # the power reached the command
+
+
+def test_the_agent_with_the_observer_acts_on_the_base_env_as_in_the_residual_env():
+    agent = LinearAgent(seed=2, size=OBSERVER_OBS_SIZE)
+    env = gym.make(RID, scenario="randomized", observer=True, obs_noise=(0.01, 0.5))
+    assert env.observation_space.shape == (OBSERVER_OBS_SIZE,)
+    err, u = episode_traces(env, seed=8, agent=agent)
+    assert err.shape == (1, 10_000, 3)
+    policy = ResidualAgentPolicy(agent, observer=True)
+    via_base = rollout(policy, "randomized", [8], obs_noise=(0.01, 0.5))
+    np.testing.assert_array_equal(err, via_base.error)
+    np.testing.assert_array_equal(u, via_base.u)
+    blind = LinearAgent(seed=2, size=OBSERVER_OBS_SIZE)
+    blind.w[:, RESIDUAL_OBS_SIZE:] = 0.0  # the same agent without the observer's entries
+    padded = type("Padded", (), {"predict": lambda _, x, **k: blind.predict(np.pad(x, ((0, 0), (0, 6))))})()
+    assert not np.array_equal(u, rollout(ResidualAgentPolicy(padded), "randomized", [8], obs_noise=(0.01, 0.5)).u)
+
+
+def observer_batch(scenario: str, seed: int) -> tuple[ResidualBatch, np.ndarray]:
+    from astsmc_gym.scenarios import get_scenario
+
+    batch = ResidualBatch(1, 1e-3, 10.0, (0.0, 0.0), observer=True)
+    episode = get_scenario(scenario).sample(np.random.default_rng(seed), 1e-3)
+    feats, _ = batch.load(np.array([0]), [episode], [0], [10_000])
+    return batch, feats
+
+
+def test_observer_integrates_the_error_leakily():
+    batch, feats = observer_batch("randomized", 5)
+    assert feats.shape == (1, OBSERVER_OBS_SIZE)
+    assert feats[0, RESIDUAL_OBS_SIZE:].tolist() == [0.0] * 6  # nothing seen yet
+    errors = [batch.step(np.full((1, 3), 0.2)).extra["error_trace"][0] for _ in range(50)]
+    leak, integral = np.exp(-1e-3 / 1.0), np.zeros(3)  # 1 s time constant
+    for e in np.concatenate(errors):  # each error held over its 1 ms period [deg s]
+        integral = leak * integral + 1e-3 * e
+    assert np.abs(integral).min() > 0.05
+    np.testing.assert_allclose(batch.features()[0, 33:36] * 5.0, integral, rtol=1e-5)
+
+
+def test_observer_estimates_what_the_nominal_model_misses():
+    # paper-perturbed: theta_dd = a u + 1.15 b_pert theta_d + c theta, so the nominal model misses
+    # (1.15 b_pert - b_nom) theta_d; over a window the mean of theta_d is exactly the angle's change
+    # over the window's length, and the estimate [V] is the missed acceleration over a
+    from astsmc_gym.params import B_NOMINAL, B_PERTURBED, A
+
+    batch, _ = observer_batch("paper-perturbed", 0)
+    compared = []
+    for _ in range(100):
+        theta0 = batch.true_state()[0, 0]
+        res = batch.step(np.zeros((1, 3)))
+        if np.abs(res.extra["u_trace"]).max() >= 10.0:
+            continue  # a saturated period: the estimate also holds the command's lost part
+        mean_rate = (batch.true_state()[0, 0] - theta0) / 0.01
+        expected = (1.15 * B_PERTURBED - B_NOMINAL) * mean_rate / A
+        compared.append((res.obs[0, 36:39], expected))
+    got, expected = (np.array(x) for x in zip(*compared, strict=True))
+    assert len(compared) > 50 and np.abs(expected).max() > 0.3  # volts: not a trivial comparison
+    np.testing.assert_allclose(got, expected, atol=0.02 * np.abs(expected).max())
 
 
 def test_power_map_keeps_the_range_and_sign_and_shrinks_small_actions():
@@ -204,6 +268,7 @@ def test_vector_env_equals_scalar_env_and_counts_decisions():
         ({"residual_power": 0.5}, "residual_power"),
         ({"residual_power": float("nan")}, "residual_power"),
         ({"base": "yes"}, "base"),
+        ({"observer": 1}, "observer"),
         ({"rate_penalty": float("nan")}, "rate_penalty"),
         ({"base_kappa": -2.0}, "base_kappa"),
         ({"base_kappa": "fast"}, "base_kappa"),

@@ -69,17 +69,8 @@ class ValidationCallback(BaseCallback):
 
     def validate(self) -> float:
         """Score the current agent, log it, and save it if it is the best so far."""
-        r = self.residual
         agent = JointSharedAgent(self.model) if self.per_joint else self.model
-        policy = ResidualAgentPolicy(
-            agent,
-            r.decision_period,
-            r.residual_limit,
-            r.base,
-            dt=self.dt,
-            base_kappa=r.base_kappa,
-            residual_power=r.residual_power,
-        )
+        policy = ResidualAgentPolicy.from_settings(agent, self.residual, self.dt)
         r = rollout(policy, self.suite.scenario, self.suite.seeds, dt=self.dt)
         score = float(metrics.rms_score(r.error).mean())
         point = {

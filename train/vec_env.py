@@ -127,7 +127,8 @@ class PerJointVecEnv(NativeVecEnv):
             self._weights = w
         self.venv = venv
         venv._batch.joint_rewards = True
-        VecEnv.__init__(self, N_JOINTS * venv.num_envs, joint_observation_space(), joint_action_space())
+        size = venv.single_observation_space.shape[0]
+        VecEnv.__init__(self, N_JOINTS * venv.num_envs, joint_observation_space(size), joint_action_space())
         self._actions = None
 
     def _view(self, obs: np.ndarray) -> np.ndarray:
