@@ -125,6 +125,40 @@ def test_per_joint_run_trains_one_policy_for_the_three_joints(tmp_path):
     assert np.all(np.isfinite(r.u)) and r.u.shape == (1, 10_000, 3)
 
 
+def test_observer_run_with_a_decaying_learning_rate(tmp_path):
+    """``observer: true`` trains on 16 entries per joint, and the loader rebuilds the observer;
+    ``learning_rate: lin_X`` falls linearly from X to 0 (the zoo's schedule), saved with the model.
+    """
+    out = tmp_path / "obs"
+    cfg = write_config(tmp_path / "o.yml", env_kwargs={"observer": True}, learning_rate="lin_0.001")
+    assert main(["--timesteps", "300", "--out", str(out), "--config", str(cfg), "--no-progress"]) == 0
+    from stable_baselines3 import SAC
+
+    model = SAC.load(out / "final_model.zip", device="cpu")  # the schedule as a resume gets it
+    assert model.observation_space.shape == (16,)
+    assert model.lr_schedule(1.0) == pytest.approx(1e-3) and model.lr_schedule(0.25) == pytest.approx(2.5e-4)
+    assert model.actor.optimizer.param_groups[0]["lr"] < 1e-4  # it fell over the run
+    policy = load_residual_agent(out / "final_model.zip")
+    assert policy.observer and policy.agent.predict(np.zeros((2, 39), np.float32))[0].shape == (2, 3)
+    r = rollout(policy, "randomized", [3])
+    assert np.all(np.isfinite(r.u))
+
+
+def test_bad_schedule_and_bad_env_kwargs_in_a_models_config(tmp_path, smoke, capsys):
+    import shutil
+
+    bad = write_config(tmp_path / "bad.yml", learning_rate="exp_0.1")
+    assert main(["--out", str(tmp_path / "b"), "--config", str(bad), "--no-progress"]) == 2
+    assert "learning_rate: expected a number or 'lin_X'" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()  # refused before the run's folder was written
+    model = tmp_path / "m"
+    model.mkdir()
+    shutil.copy(smoke / "best_model.zip", model / "best_model.zip")
+    (model / "config.yml").write_text(yaml.safe_dump({"env_kwargs": {"observer": "yes"}}))
+    with pytest.raises(ValueError, match=r"config\.yml's env_kwargs: observer: expected True or False, got 'yes'"):
+        load_residual_agent(model / "best_model.zip")
+
+
 def test_warmup_actions_are_small_not_uniform():
     import gymnasium as gym
 

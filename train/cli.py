@@ -16,6 +16,7 @@ complete checkpoint. Training draws its episodes from seeds in
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import shlex
 import sys
@@ -53,6 +54,30 @@ EXTRA_KEYS = (
 ALGOS = ("sac", "td3", "ppo")
 
 
+#: SB3 arguments that take a schedule; "lin_X" is rl-baselines3-zoo's linear decay from X to 0
+SCHEDULED = ("learning_rate", "clip_range")
+
+
+def schedule(name: str, value: Any) -> Any:
+    """``value`` as SB3 takes it: a number as is, ``"lin_X"`` as a schedule that falls linearly
+    from X at the start to 0 at the end of training (SB3's ``LinearSchedule``, as the zoo does).
+
+    Raises:
+        ValueError: naming the key, for another string or a non-positive start.
+    """
+    if not isinstance(value, str):
+        return value
+    from stable_baselines3.common.utils import LinearSchedule
+
+    try:
+        start = float(value[4:]) if value.startswith("lin_") else float("nan")
+    except ValueError:
+        start = float("nan")
+    if not (start > 0 and math.isfinite(start)):
+        raise ValueError(f"{name}: expected a number or 'lin_X' (linear decay from X > 0 to 0), got {value!r}")
+    return LinearSchedule(start, 0.0, 1.0)
+
+
 def load_hyperparams(algo: str, config: str | Path | None = None, env_id: str = RESIDUAL_ENV_ID) -> dict[str, Any]:
     """The algorithm's defaults for ``env_id``, updated by a ``--config`` YAML file."""
     if algo not in ALGOS:
@@ -72,6 +97,9 @@ def load_hyperparams(algo: str, config: str | Path | None = None, env_id: str = 
             valid = sorted(set(params) | set(_sb3_arguments(algo)) | set(EXTRA_KEYS))
             raise ValueError(f"config file {str(config)!r}: unknown key(s) {unknown}; valid keys are {valid}")
         params.update(extra)
+    for key in SCHEDULED:  # a bad schedule fails here, before a run's folder is written
+        if key in params:
+            schedule(key, params[key])
     return params
 
 
@@ -130,7 +158,6 @@ def train(args: argparse.Namespace, command: str) -> Path:
         raise ValueError(f"--out: {str(out)!r} already holds a run; pass --resume to continue it, or another folder")
     if args.resume and not (out / "config.yml").exists():
         raise ValueError(f"--resume: {str(out)!r} holds no run to resume (no config.yml)")
-    out.mkdir(parents=True, exist_ok=True)
     if args.resume:  # the run's own settings, whatever the flags say now
         params = yaml.safe_load((out / "config.yml").read_text())
         saved = yaml.safe_load((out / "args.yml").read_text()) if (out / "args.yml").exists() else {}
@@ -138,12 +165,13 @@ def train(args: argparse.Namespace, command: str) -> Path:
             if key in saved:
                 setattr(args, key, saved[key])
     else:
-        params = load_hyperparams(args.algo, args.config)
+        params = load_hyperparams(args.algo, args.config)  # a bad config fails before the folder exists
         if args.timesteps is not None:
             params["n_timesteps"] = args.timesteps
         if args.no_base:  # no ASTSMC: the full voltage range, and no adaptation gain to set
             kept = {k: v for k, v in params.get("env_kwargs", {}).items() if k != "base_kappa"}
             params["env_kwargs"] = {**kept, "base": False, "residual_limit": None}
+        out.mkdir(parents=True, exist_ok=True)
         write_atomic(out / "config.yml", yaml.safe_dump(params, sort_keys=True))
         write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
         write_atomic(out / "command.txt", command + "\n")
@@ -161,7 +189,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
     periods_per_step = residual.decision_period * n_envs / env.num_envs  # control periods per SB3 timestep
     env.seed(seeds[0])
     cls = ALGORITHMS[args.algo]
-    kwargs = {k: v for k, v in params.items() if k not in EXTRA_KEYS}
+    kwargs = {k: schedule(k, v) if k in SCHEDULED else v for k, v in params.items() if k not in EXTRA_KEYS}
     if params.get("noise_type") == "normal":
         dims = env.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * dims, sigma=[float(params["noise_std"])] * dims)
