@@ -45,8 +45,11 @@ Reward per decision: the base env's reward summed over its periods and divided b
 number, -mean_{k,i} (e_i[k] / 10 deg)^2 (the shared RMS metric's square, up to scale), minus
 ``rate_penalty * mean_i |r_i - r_prev,i| / residual_limit``: the residual's share of the
 total variation of u that the leaderboard reports as chattering (an absolute value, so small
-back-and-forth moves cost as much per volt as large ones). A failure adds the error's penalty held for the
-rest of the episode, as the metric counts it, so failing never pays. With
+back-and-forth moves cost as much per volt as large ones). ``error_l1_weight`` w > 0 (default
+0) adds -w mean_{k,i} |e_i[k]| / 10 deg to the error term: shaping, since with the square
+alone a 1 deg offset costs 1 % of a 10 deg error, too little to learn from beside the
+transients (both terms vanish only at zero error). A failure adds the error's penalty held for
+the rest of the episode, as the metric counts it, so failing never pays. With
 ``ResidualBatch.joint_rewards`` set, ``extra["joint_reward"]`` (n, 3) holds each joint's share,
 -mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |r_i - r_prev,i| / ``residual_limit``, whose
 mean over the joints is the reward (what a per-joint policy learns from, :mod:`astsmc_gym.per_joint`), and
@@ -201,6 +204,7 @@ class ResidualBatch:
         base_kappa: adaptation gain of the ASTSMC inside (None: Table 1's).
         residual_power: exponent of the map from action to residual (module docstring).
         observer: add the error's integral and the disturbance estimate (entries 33-38).
+        error_l1_weight: weight w of the reward's optional L1 term (module docstring).
     """
 
     def __init__(
@@ -216,8 +220,10 @@ class ResidualBatch:
         base_kappa: float | None = None,
         residual_power: float = 1.0,
         observer: bool = False,
+        error_l1_weight: float = 0.0,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
+        self.error_l1_weight = float(error_l1_weight)
         self._mem = ObserverMemory.zeros(n) if observer else None
         self.power = float(residual_power)
         self.n, self.dt, self.u_max = n, self.arm.dt, self.arm.u_max
@@ -306,6 +312,7 @@ class ResidualBatch:
         u_trace = np.empty((n, p, N_JOINTS))
         obs, state, u_base, mem = self._obs, self._state, self._u_prev, self._mem
         joint = np.zeros((n, N_JOINTS)) if self.joint_rewards else None
+        l1 = self.error_l1_weight
         res = None
         for k in range(p):
             error_trace[:, k] = self.arm.error()
@@ -318,14 +325,20 @@ class ResidualBatch:
             res = self.arm.step(command.astype(np.float32))
             u_trace[:, k] = res.u
             obs = res.obs
-            reward += np.where(alive, res.reward, 0.0)
+            step_reward = res.reward
+            if l1:
+                l1_term = -l1 * np.abs(res.error) / REWARD_SCALE_DEG  # (n, 3), joint i's share
+                step_reward = step_reward + l1_term.mean(axis=1)
+            reward += np.where(alive, step_reward, 0.0)
             if joint is not None:
                 per = -((res.error / REWARD_SCALE_DEG) ** 2)  # joint i's term of res.reward, times 3
+                if l1:
+                    per = per + l1_term
                 joint += np.where(alive[:, None], per, 0.0)
             newly = res.failed & alive
             if newly.any():  # the error's penalty held for the rest of the episode, as the metric holds it
                 remaining = (self.arm.limit - self.arm.steps_done()).clip(0)
-                reward += np.where(newly, res.reward * remaining, 0.0)
+                reward += np.where(newly, step_reward * remaining, 0.0)
                 if joint is not None:
                     joint += np.where(newly[:, None], per * remaining[:, None], 0.0)
                 failed |= newly

@@ -15,7 +15,8 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
 * ``residual_power``: exponent p >= 1 of the residual r = residual_limit sign(a) |a|^p
   (default 1: linear);
 * ``observer``: True adds the error's leaky integral and a disturbance estimate to the
-  observation (39 entries instead of 33; default False).
+  observation (39 entries instead of 33; default False);
+* ``error_l1_weight``: weight w >= 0 of the reward's L1 term -w mean |e| / 10 deg (default 0).
 
 Action: ``Box(-1, 1, (3,), float32)``; beyond the bounds it is clipped. A zero action
 reproduces ASTSMC exactly.
@@ -56,6 +57,7 @@ class ResidualSettings(NamedTuple):
     base_kappa: float | None  #: the inside ASTSMC's adaptation gain (None: Table 1's)
     residual_power: float = 1.0  #: exponent of the map from action to residual
     observer: bool = False  #: the observation has the error's integral and the disturbance estimate
+    error_l1_weight: float = 0.0  #: weight of the reward's L1 term on the error
 
     @property
     def obs_size(self) -> int:
@@ -72,6 +74,7 @@ def residual_settings(
     base_kappa: Any = None,
     residual_power: Any = 1.0,
     observer: Any = False,
+    error_l1_weight: Any = 0.0,
 ) -> ResidualSettings:
     """The residual env's own arguments (module docstring), checked.
 
@@ -84,7 +87,7 @@ def residual_settings(
         if not isinstance(flag, bool):
             raise ValueError(f"{name}: expected True or False, got {flag!r}")
     limit = default_residual_limit(base, u_max) if residual_limit is None else residual_limit
-    checked = [("residual_limit", limit), ("rate_penalty", rate_penalty)]
+    checked = [("residual_limit", limit), ("rate_penalty", rate_penalty), ("error_l1_weight", error_l1_weight)]
     if base_kappa is not None:
         checked.append(("base_kappa", base_kappa))
     for name, v in checked:
@@ -94,7 +97,14 @@ def residual_settings(
         raise ValueError(f"residual_power: expected a number >= 1 (1: linear), got {residual_power!r}")
     kappa = None if base_kappa is None else float(base_kappa)
     return ResidualSettings(
-        int(decision_period), float(limit), base, float(rate_penalty), kappa, float(residual_power), observer
+        int(decision_period),
+        float(limit),
+        base,
+        float(rate_penalty),
+        kappa,
+        float(residual_power),
+        observer,
+        float(error_l1_weight),
     )
 
 
@@ -135,9 +145,18 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         base_kappa: float | None = None,
         residual_power: float = 1.0,
         observer: bool = False,
+        error_l1_weight: float = 0.0,
     ) -> None:
         self.residual_settings = residual_settings(
-            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa, residual_power, observer
+            decision_period,
+            residual_limit,
+            base,
+            rate_penalty,
+            u_max,
+            base_kappa,
+            residual_power,
+            observer,
+            error_l1_weight,
         )
         super().__init__(scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise, render_mode=render_mode)
 
@@ -163,9 +182,18 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         base_kappa: float | None = None,
         residual_power: float = 1.0,
         observer: bool = False,
+        error_l1_weight: float = 0.0,
     ) -> None:
         self.residual_settings = residual_settings(
-            decision_period, residual_limit, base, rate_penalty, u_max, base_kappa, residual_power, observer
+            decision_period,
+            residual_limit,
+            base,
+            rate_penalty,
+            u_max,
+            base_kappa,
+            residual_power,
+            observer,
+            error_l1_weight,
         )
         super().__init__(
             num_envs=num_envs,

@@ -201,6 +201,19 @@ def test_reward_is_the_mean_base_reward_over_the_decision_minus_the_rate_penalty
     assert r == pytest.approx(expected, rel=1e-12)
 
 
+def test_the_l1_term_adds_the_mean_absolute_error_over_the_decision():
+    plain, shaped = gym.make(RID, rate_penalty=0.5), gym.make(RID, rate_penalty=0.5, error_l1_weight=0.3)
+    plain.reset(seed=2)
+    shaped.reset(seed=2)
+    a = np.array([0.2, -0.4, 0.6], dtype=np.float32)
+    _, r0, _, _, info = plain.step(a)
+    _, r1, _, _, info1 = shaped.step(a)
+    np.testing.assert_array_equal(info["error_trace"], info1["error_trace"])  # the same motion
+    after = np.concatenate((info["error_trace"][1:], info["error"][None]))  # the errors after each period
+    assert r1 - r0 == pytest.approx(-0.3 * np.mean(np.abs(after) / 10.0), rel=1e-9)
+    assert r1 < r0
+
+
 def test_failing_never_pays():
     class Push:
         def predict(self, obs, state=None, episode_start=None, deterministic=True):
@@ -269,6 +282,7 @@ def test_vector_env_equals_scalar_env_and_counts_decisions():
         ({"residual_power": float("nan")}, "residual_power"),
         ({"base": "yes"}, "base"),
         ({"observer": 1}, "observer"),
+        ({"error_l1_weight": -0.1}, "error_l1_weight"),
         ({"rate_penalty": float("nan")}, "rate_penalty"),
         ({"base_kappa": -2.0}, "base_kappa"),
         ({"base_kappa": "fast"}, "base_kappa"),
