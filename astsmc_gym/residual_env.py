@@ -24,6 +24,7 @@ reproduces ASTSMC exactly.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -108,6 +109,12 @@ def residual_settings(
     )
 
 
+def _settings_of(arguments: Mapping[str, Any]) -> ResidualSettings:
+    """:func:`residual_settings` from a constructor's arguments (its ``locals()``)."""
+    names = inspect.signature(residual_settings).parameters
+    return residual_settings(**{k: v for k, v in arguments.items() if k in names})
+
+
 class _ResidualMixin:
     """What both residual envs add to the base envs: spaces and the batch."""
 
@@ -147,17 +154,7 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         observer: bool = False,
         error_l1_weight: float = 0.0,
     ) -> None:
-        self.residual_settings = residual_settings(
-            decision_period,
-            residual_limit,
-            base,
-            rate_penalty,
-            u_max,
-            base_kappa,
-            residual_power,
-            observer,
-            error_l1_weight,
-        )
+        self.residual_settings = _settings_of(locals())
         super().__init__(scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise, render_mode=render_mode)
 
 
@@ -184,17 +181,7 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         observer: bool = False,
         error_l1_weight: float = 0.0,
     ) -> None:
-        self.residual_settings = residual_settings(
-            decision_period,
-            residual_limit,
-            base,
-            rate_penalty,
-            u_max,
-            base_kappa,
-            residual_power,
-            observer,
-            error_l1_weight,
-        )
+        self.residual_settings = _settings_of(locals())
         super().__init__(
             num_envs=num_envs,
             scenario=scenario,
