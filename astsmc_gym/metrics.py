@@ -12,7 +12,9 @@ start of period k = 0 .. K-1, and ``u[e, k, i]`` the voltage applied over period
   :math:`\frac{1}{K\tau}\sum_k |u_i[k+1] - u_i[k]|` [V/s].
 * over episodes: the mean with its 95 % confidence interval (Student t), the worst-case CVaR10
   (mean of the worst 10 % of episodes, at least one), and the failure rate.
-* for step references: overshoot [%] and 2 % settling time [s] of every step, averaged.
+* for step references: overshoot [%] and 2 % settling time [s] of every step, averaged; and
+  where the mean square comes from: :math:`\sum_k e_i[k]^2\,\tau` [deg^2 s] split by the time
+  since the reference last jumped (the transient against the offset left after it).
 
 A failed episode (the env terminated it) keeps its trace up to the failure, then the error
 and the voltage are held at their last values to the full length K, so failing never looks
@@ -31,6 +33,7 @@ __all__ = [
     "iae",
     "rms",
     "rms_score",
+    "squared_error_since_jump",
     "step_response",
     "tv_rate",
 ]
@@ -147,3 +150,32 @@ def step_response(
                 ts_.append(0.0 if outside.size == 0 else (outside[-1] + 1) * dt)
             overshoot[e, j], settle[e, j] = np.mean(os_), np.mean(ts_)
     return overshoot, settle
+
+
+def squared_error_since_jump(error: np.ndarray, theta_ref: np.ndarray, dt: float, edges: np.ndarray) -> np.ndarray:
+    r"""The integral of the squared error, :math:`\sum_k e_i[k]^2 \tau` [deg^2 s], per episode
+    and joint, split by the time since the reference last jumped (k = 0 counts as a jump).
+
+    Bin b holds the periods whose time since the jump t lies in [edges[b], edges[b + 1]) [s];
+    the last bin is open-ended. Summed over the bins and divided by the duration K tau it is
+    :func:`rms` squared.
+
+    Returns:
+        ``(E, J, len(edges))`` [deg^2 s].
+    """
+    err, ref = _check(error, "error"), _check(theta_ref, "theta_ref")
+    if err.shape != ref.shape:
+        raise ValueError(f"error and theta_ref must have one shape, got {err.shape} and {ref.shape}")
+    e = np.asarray(edges, dtype=np.float64)
+    if e.ndim != 1 or e.size < 1 or e[0] != 0 or np.any(np.diff(e) <= 0):
+        raise ValueError(f"edges: expected increasing times [s] starting at 0, got {edges!r}")
+    n_ep, n_k, n_j = err.shape
+    k = np.arange(n_k)
+    jumped = np.concatenate((np.ones((n_ep, 1, n_j), dtype=bool), ref[:, 1:] != ref[:, :-1]), axis=1)
+    last = np.maximum.accumulate(np.where(jumped, k[None, :, None], 0), axis=1)
+    bins = np.searchsorted(e, (k[None, :, None] - last) * dt, side="right") - 1  # (E, K, J)
+    out = np.zeros((n_ep, n_j, e.size))
+    sq = err**2 * dt
+    for b in range(e.size):
+        out[:, :, b] = np.where(bins == b, sq, 0.0).sum(axis=1)
+    return out

@@ -106,3 +106,38 @@ def test_step_response_measures_from_where_the_arm_is():
     # a step to where the arm already is (within min_step) is not a step
     os_, ts = metrics.step_response(np.full((1, 10, 1), 10.0), np.full((1, 10, 1), 10.5), 0.1)
     assert np.isnan(os_).all() and np.isnan(ts).all()
+
+
+def test_squared_error_since_jump_splits_the_mean_square_by_time_since_the_jump():
+    dt = 0.01
+    ref = np.zeros((1, 10, 2))
+    ref[0, 4:, 0] = 5.0  # joint 1 jumps at k = 4; joint 2 never after k = 0
+    err = np.arange(1.0, 21.0).reshape(1, 10, 2)
+    out = metrics.squared_error_since_jump(err, ref, dt, np.array([0.0, 0.02, 0.05]))
+    e1, e2 = err[0, :, 0], err[0, :, 1]
+    # joint 1: since-jump times 0, .01, .02, .03, then 0, .01, .02, .03, .04, .05
+    np.testing.assert_allclose(
+        out[0, 0],
+        dt * np.array([e1[[0, 1, 4, 5]] @ e1[[0, 1, 4, 5]], e1[[2, 3, 6, 7, 8]] @ e1[[2, 3, 6, 7, 8]], e1[9] ** 2]),
+    )
+    np.testing.assert_allclose(out[0, 1], dt * np.array([e2[:2] @ e2[:2], e2[2:5] @ e2[2:5], e2[5:] @ e2[5:]]))
+    np.testing.assert_allclose(out.sum(axis=2) / (10 * dt), metrics.rms(err) ** 2)
+
+
+def test_squared_error_since_jump_refuses_bad_edges():
+    z = np.zeros((1, 4, 3))
+    with pytest.raises(ValueError, match="edges"):
+        metrics.squared_error_since_jump(z, z, 0.01, np.array([0.1, 0.2]))
+    with pytest.raises(ValueError, match="one shape"):
+        metrics.squared_error_since_jump(z, np.zeros((1, 5, 3)), 0.01, np.array([0.0]))
+
+
+def test_error_profile_prints_the_split_that_sums_to_the_rms(capsys):
+    from eval import error_profile
+
+    assert error_profile.main(["pid", "--episodes", "2"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
+    assert [r[:2] for r in rows] == [["pid", "1"], ["pid", "2"], ["pid", "3"]]
+    binned, joint_rms = error_profile.profile("pid", str(error_profile.VALIDATION_SUITE), 2)
+    np.testing.assert_allclose([float(r[-1]) for r in rows], joint_rms, atol=5e-4)
+    assert np.all(binned.sum(axis=1) / 10.0 >= (joint_rms**2) * 0.99)  # mean of MS >= (mean of RMS)^2
