@@ -68,6 +68,8 @@ class Suite:
         """The same suite with only its first ``episodes`` seeds."""
         if episodes < 1:
             raise ValueError(f"episodes: expected a positive number, got {episodes}")
+        if episodes > len(self.seeds):
+            raise ValueError(f"episodes: suite {self.name!r} has {len(self.seeds)} episodes, asked for {episodes}")
         return Suite(self.name, self.scenario, self.seeds[:episodes])
 
 

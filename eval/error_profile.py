@@ -6,7 +6,7 @@ suites, so looking does not tune on the test), prints per joint the integral of 
 error per episode [deg^2 s] split by the time since the reference last jumped
 (:func:`astsmc_gym.metrics.squared_error_since_jump`), and the RMS [deg] it sums to.
 
-Run: ``python -m eval.error_profile pid residual-sac [--suite randomized-validation] [--episodes 32]``.
+Run: ``python -m eval.error_profile pid residual-sac [--suite randomized-validation] [--episodes 16]``.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("policies", nargs="+", help="policy specs, as for astsmc-leaderboard")
     p.add_argument("--suite", default=str(VALIDATION_SUITE), help="suite name or file (default: validation)")
-    p.add_argument("--episodes", type=int, default=32)
+    p.add_argument("--episodes", type=int, default=16)
     args = p.parse_args(argv)
     labels = [f"{a:g}-{b:g} s" for a, b in itertools.pairwise(EDGES_S)] + [f">= {EDGES_S[-1]:g} s"]
     print(f"integral of e^2 per episode [deg^2 s] by time since the reference's last jump; {args.episodes} episodes")

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
@@ -52,6 +53,16 @@ def _levels(policy: ResidualAgentPolicy, episodes: Suite) -> list[tuple[str, flo
     ]
 
 
+def validation_episodes(run: Path) -> Suite:
+    """The validation episodes the run scored its checkpoints on (its ``eval_episodes``, 16 by
+    default), so that the reference levels are drawn on the same episodes as the curve.
+    """
+    suite = load_suite(VALIDATION_SUITE)
+    config = run / "config.yml"
+    cfg = (yaml.safe_load(config.read_text()) or {}) if config.is_file() else {}
+    return suite.head(min(suite.episodes, int(cfg.get("eval_episodes", 16))))
+
+
 def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
     """Validation RMS against the agent's decisions in ``run``, with the levels of the reference
     controllers of its agent ``policy`` (:func:`~baselines.registry.load_residual_agent`).
@@ -60,8 +71,7 @@ def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
 
     curve = json.loads((run / "validation.json").read_text())["curve"]
     n = len(curve)
-    suite = load_suite(VALIDATION_SUITE)
-    episodes = suite.head(min(suite.episodes, 16))
+    episodes = validation_episodes(run)
     per_joint = isinstance(policy.agent, JointSharedAgent)  # SB3 counts three timesteps per decision
     steps = np.array([p["timesteps"] for p in curve]) / (N_JOINTS if per_joint else 1)
     rms = np.array([p["rms_deg"] for p in curve])

@@ -151,6 +151,11 @@ def test_bad_schedule_and_bad_env_kwargs_in_a_models_config(tmp_path, smoke, cap
     assert main(["--out", str(tmp_path / "b"), "--config", str(bad), "--no-progress"]) == 2
     assert "learning_rate: expected a number or 'lin_X'" in capsys.readouterr().err
     assert not (tmp_path / "b").exists()  # refused before the run's folder was written
+    many = write_config(tmp_path / "many.yml", eval_episodes=10_000)
+    assert main(["--out", str(tmp_path / "c"), "--config", str(many), "--no-progress"]) == 2
+    assert "eval_episodes: episodes: suite 'randomized-validation' has 16 episodes, asked for 10000" in (
+        capsys.readouterr().err
+    )
     model = tmp_path / "m"
     model.mkdir()
     shutil.copy(smoke / "best_model.zip", model / "best_model.zip")
@@ -272,6 +277,9 @@ def test_training_figures(smoke, tmp_path):
     figures([str(smoke), "--out", str(tmp_path)])
     for name in ("learning_curve.png", "tracking_residual.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    from eval.training_figures import validation_episodes
+
+    assert validation_episodes(smoke).seeds == load_suite(VALIDATION_SUITE).head(2).seeds  # the run's eval_episodes
 
 
 def test_resume_skips_a_checkpoint_cut_by_the_kill(smoke, tmp_path, capsys):

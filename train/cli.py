@@ -100,6 +100,10 @@ def load_hyperparams(algo: str, config: str | Path | None = None, env_id: str = 
     for key in SCHEDULED:  # a bad schedule fails here, before a run's folder is written
         if key in params:
             schedule(key, params[key])
+    try:
+        load_suite(VALIDATION_SUITE).head(int(params.get("eval_episodes", 16)))
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"eval_episodes: {e}") from None
     return params
 
 
