@@ -3,33 +3,39 @@
 # Keys the zoo does not know: env_kwargs (passed to the env), warmup_std (std of the small
 # zero-mean actions that replace uniform sampling during learning_starts), initial_std (the
 # policy's initial action std, with its last layer zeroed: it starts at ASTSMC),
-# eval_freq / eval_episodes (validation with the shared RMS metric), checkpoint_freq and
+# eval_freq / eval_episodes (validation with the shared RMS metric), checkpoint_freq,
 # per_joint (one policy shared by the three joints, astsmc_gym/per_joint.py: SB3 then counts
-# three timesteps per decision, so n_timesteps 7.5 M is 2.5 M decisions = 25 M env-steps).
+# three timesteps per decision, so n_timesteps 6 M is 2 M decisions of 5 ms = 10 M env-steps)
+# and joint_weights (weights on each joint's error term, about 1 / RMS_i: the metric's
+# first-order weights). learning_rate lin_X is the zoo's linear decay from X to 0.
 # These values trained the shipped residual-sac (and, with --no-base, sac-pure); see the
-# README's "Residual RL" for the runs that chose residual_limit, rate_penalty and base_kappa.
+# README's "Residual RL" for the runs that chose them.
 ThreeDofArmResidual-v0:
-  n_timesteps: 7500000
+  n_timesteps: 6000000
   per_joint: true
   policy: MlpPolicy
-  n_envs: 16
-  learning_rate: 0.0003
+  n_envs: 32
+  learning_rate: lin_0.0003
   buffer_size: 1000000
   batch_size: 256
   learning_starts: 5000
   train_freq: 1
   gradient_steps: 1
-  gamma: 0.995
+  gamma: 0.9975
   tau: 0.005
   ent_coef: auto
+  target_entropy: -3.0
   policy_kwargs:
     net_arch: [128, 128]
   env_kwargs:
     residual_limit: 10.0
-    rate_penalty: 4.0
+    rate_penalty: 8.0
     base_kappa: 0.000609
+    decision_period: 5
+    error_l1_weight: 0.3
+  joint_weights: [0.65, 0.87, 1.48]
   warmup_std: 0.1
   initial_std: 0.1
-  eval_freq: 750000
+  eval_freq: 375000
   eval_episodes: 16
   checkpoint_freq: 1500000
