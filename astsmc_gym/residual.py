@@ -53,7 +53,7 @@ the rest of the episode, as the metric counts it, so failing never pays. With
 ``ResidualBatch.joint_rewards`` set, ``extra["joint_reward"]`` (n, 3) holds each joint's share,
 -mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |r_i - r_prev,i| / ``residual_limit``, whose
 mean over the joints is the reward (what a per-joint policy learns from, :mod:`astsmc_gym.per_joint`), and
-``extra["joint_error_reward"]`` its error term alone.
+``extra["joint_error_reward"]`` its error term alone (with the L1 term).
 """
 
 from __future__ import annotations

@@ -111,7 +111,8 @@ class PerJointVecEnv(NativeVecEnv):
     reward as in :mod:`astsmc_gym.per_joint`). The three joints of an episode end together.
 
     ``joint_weights`` (w_1, w_2, w_3) scale each joint's error term,
-    -w_i mean_k (e_i[k] / 10 deg)^2 (the rate penalty is not scaled); None is (1, 1, 1).
+    -w_i mean_k (e_i[k] / 10 deg)^2 and the env's L1 term with it (the rate penalty is not
+    scaled); None is (1, 1, 1).
     The leaderboard's metric is the mean over joints of RMS_i, whose change for a change of
     joint i's mean square is 1 / (2 RMS_i): weights proportional to 1 / RMS_i at the operating
     point make the sum of the joints' rewards the metric's first-order change.
