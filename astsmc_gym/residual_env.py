@@ -130,7 +130,7 @@ class _ResidualMixin:
         )
 
     def _make_batch(self, n: int) -> ResidualBatch:
-        return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, *self.residual_settings)
+        return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, **self.residual_settings._asdict())
 
 
 class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
