@@ -8,6 +8,9 @@ A policy spec is
   env (see :mod:`eval.models` for what loading one does and risks);
 * ``residual:PATH.zip``: an agent trained on ``ThreeDofArmResidual-v0`` by ``astsmc-train``
   (its ``config.yml`` beside the zip gives the residual's settings), run on top of ASTSMC;
+* ``residual:PATH/ensemble.yml`` (or the folder holding it): an ensemble trained by
+  ``astsmc-train --seeds ...``, acting with the mean of its members' actions
+  (:mod:`eval.ensemble`);
 * the shipped residual models by name (``astsmc_gym/models/NAME/``), e.g. ``residual-sac``;
 * ``module:attribute``: any importable object with ``predict`` (or a class or factory that
   returns one; it is called with ``dt=`` when it accepts it).
@@ -44,16 +47,23 @@ MODELS_DIR = Path(__file__).resolve().parents[1] / "astsmc_gym" / "models"
 
 
 def shipped_models() -> dict[str, Path]:
-    """The residual models shipped with the package, by name."""
-    return {p.parent.name: p for p in sorted(MODELS_DIR.glob("*/model.zip"))}
+    """The residual models shipped with the package, by name: a folder's ``model.zip``, or
+    its ``ensemble.yml`` (:mod:`eval.ensemble`).
+    """
+    from eval.ensemble import MANIFEST
+
+    found = [*MODELS_DIR.glob("*/model.zip"), *MODELS_DIR.glob(f"*/{MANIFEST}")]
+    return {p.parent.name: p for p in sorted(found)}
 
 
 def policy_label(spec: str) -> str:
     """The name a policy spec goes by in the tables."""
     if spec.startswith(("sb3:", "residual:")):
         path = Path(spec.split(":", 1)[1].split(".zip")[0])
+        if path.suffix in (".yml", ".yaml"):
+            path = path.with_suffix("")
         # a run's files (astsmc-train) and a shipped model go by their folder's name
-        return path.parent.name if path.name in ("model", "best_model", "final_model") else path.name
+        return path.parent.name if path.name in ("model", "best_model", "final_model", "ensemble") else path.name
     return spec
 
 
@@ -62,15 +72,37 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
 
     Reads ``config.yml`` beside the zip (plain YAML) for the decision period, the residual
     limit, whether ASTSMC runs underneath and whether the agent is a per-joint policy
-    (:mod:`astsmc_gym.per_joint`); the weights load as data (:mod:`eval.models`).
+    (:mod:`astsmc_gym.per_joint`); the weights load as data (:mod:`eval.models`). ``path`` may
+    also be an ensemble's ``ensemble.yml`` or its folder (:mod:`eval.ensemble`): each member
+    loads as above, they must share their residual settings, and the policy acts with the
+    mean of their actions.
     """
+    from astsmc_gym.residual import ResidualAgentPolicy
+    from eval.ensemble import MeanAgent, manifest_path, read_manifest
+
+    manifest = manifest_path(path)
+    if manifest is None:
+        agent, settings = _load_member(Path(path))
+        return ResidualAgentPolicy.from_settings(agent, settings, dt)
+    files = read_manifest(manifest)
+    members = [_load_member(p) for p in files]
+    first = members[0][1]
+    for p, (_, settings) in zip(files, members, strict=True):
+        differ = [k for k in first._fields if getattr(first, k) != getattr(settings, k)]
+        if differ:
+            what = ", ".join(f"{k}: {getattr(settings, k)!r} vs {getattr(first, k)!r}" for k in differ)
+            msg = f"ensemble {str(manifest)!r}: member {str(p)!r} has other residual settings than the first"
+            raise ValueError(f"{msg} ({what})")
+    return ResidualAgentPolicy.from_settings(MeanAgent([a for a, _ in members]), first, dt)
+
+
+def _load_member(p: Path) -> tuple[Any, Any]:
+    """One trained residual model: (its agent, as the residual env's agent; its settings)."""
     import yaml
 
-    from astsmc_gym.residual import ResidualAgentPolicy
     from astsmc_gym.residual_env import ResidualSettings, residual_settings
     from eval.models import load_sb3_policy
 
-    p = Path(path)
     cfg_path = p.with_name("config.yml")
     if not cfg_path.is_file():
         raise ValueError(f"residual model {str(p)!r}: no config.yml beside it (written by astsmc-train)")
@@ -89,7 +121,7 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
         from astsmc_gym.per_joint import JointSharedAgent
 
         agent = JointSharedAgent(agent)
-    return ResidualAgentPolicy.from_settings(agent, settings, dt)
+    return agent, settings
 
 
 def make_policy(spec: str, dt: float = DT) -> Any:
@@ -131,5 +163,5 @@ def make_policy(spec: str, dt: float = DT) -> Any:
         return obj
     raise ValueError(
         f"unknown policy {spec!r}; valid policies are {[*BUILTIN, *shipped_models()]}, sb3:PATH.zip[:ALGO], "
-        "residual:PATH.zip or module:attribute"
+        "residual:PATH.zip, residual:PATH/ensemble.yml or module:attribute"
     )

@@ -1,12 +1,13 @@
 """Figures of a training run: the learning curve and ASTSMC against ASTSMC + residual.
 
 Run: ``python -m eval.training_figures RUN_DIR [--out DIR] [--seed SEED]`` (RUN_DIR: a run of
-``astsmc-train`` or a shipped model's folder, e.g. ``astsmc_gym/models/residual-sac``). Writes
-``learning_curve.png`` (validation RMS [deg] against agent decisions, from the run's
-``validation.json``, with the levels of ASTSMC (Table 1), of the base the residual was trained
-on when its adaptation gain differs, and of PID on the same validation suite drawn) and
+``astsmc-train``, an ensemble's folder (``--seeds``), or a shipped model's folder, e.g.
+``astsmc_gym/models/residual-sac``). Writes ``learning_curve.png`` (validation RMS [deg] against
+agent decisions, from the run's ``validation.json``, one curve per member of an ensemble and the
+ensemble's own validation RMS, with the levels of ASTSMC (Table 1), of the base the residual was
+trained on when its adaptation gain differs, and of PID on the same validation suite drawn) and
 ``tracking_residual.png`` (the three joints on one ``randomized-test`` episode, ASTSMC alone
-and with the run's best agent).
+and with the run's best agent, or the ensemble).
 """
 
 from __future__ import annotations
@@ -27,13 +28,19 @@ from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.suites import VALIDATION_SUITE, Suite, get_suite, load_suite
 from baselines.registry import load_residual_agent, make_policy
 from baselines.smc import ASTSMC
+from eval.ensemble import MeanAgent, manifest_path, read_manifest
 from eval.io import write_with
 
 __all__ = ["learning_curve", "main", "tracking_comparison"]
 
 
 def model_file(run: Path) -> Path:
-    """The agent of a run folder (``best_model.zip``) or of a shipped model (``model.zip``)."""
+    """The agent of a run folder (``best_model.zip``), of a shipped model (``model.zip``), or
+    of an ensemble (its ``ensemble.yml``).
+    """
+    manifest = manifest_path(run)
+    if manifest is not None:
+        return manifest
     for name in ("best_model.zip", "model.zip"):
         if (run / name).is_file():
             return run / name
@@ -53,12 +60,18 @@ def _levels(policy: ResidualAgentPolicy, episodes: Suite) -> list[tuple[str, flo
     ]
 
 
+def member_runs(run: Path) -> list[Path]:
+    """The runs behind ``run``: the members' folders of an ensemble, else ``[run]``."""
+    manifest = manifest_path(run)
+    return [p.parent for p in read_manifest(manifest)] if manifest is not None else [run]
+
+
 def validation_episodes(run: Path) -> Suite:
     """The validation episodes the run scored its checkpoints on (its ``eval_episodes``, 16 by
     default), so that the reference levels are drawn on the same episodes as the curve.
     """
     suite = load_suite(VALIDATION_SUITE)
-    config = run / "config.yml"
+    config = member_runs(run)[0] / "config.yml"
     cfg = (yaml.safe_load(config.read_text()) or {}) if config.is_file() else {}
     return suite.head(min(suite.episodes, int(cfg.get("eval_episodes", 16))))
 
@@ -69,21 +82,31 @@ def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
     """
     import matplotlib.pyplot as plt
 
-    curve = json.loads((run / "validation.json").read_text())["curve"]
-    n = len(curve)
+    runs = member_runs(run)
     episodes = validation_episodes(run)
-    per_joint = isinstance(policy.agent, JointSharedAgent)  # SB3 counts three timesteps per decision
-    steps = np.array([p["timesteps"] for p in curve]) / (N_JOINTS if per_joint else 1)
-    rms = np.array([p["rms_deg"] for p in curve])
+    agents = policy.agent.agents if isinstance(policy.agent, MeanAgent) else [policy.agent]
+    per_joint = isinstance(agents[0], JointSharedAgent)  # SB3 counts three timesteps per decision
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(steps, rms, "o-", color="tab:red", label="ASTSMC + residual (validation)")
+    n, end = 0, 0.0
+    for k, member in enumerate(runs):
+        curve = json.loads((member / "validation.json").read_text())["curve"]
+        n += len(curve)
+        steps = np.array([p["timesteps"] for p in curve]) / (N_JOINTS if per_joint else 1)
+        rms = np.array([p["rms_deg"] for p in curve])
+        end = max(end, float(steps[-1]))
+        label = "ASTSMC + residual (validation)" if len(runs) == 1 else f"member {member.name} (validation)"
+        ax.plot(steps, rms, "o-", ms=3 if len(runs) > 1 else 6, color=f"C{3 + k}", alpha=0.9, label=label)
+    if len(runs) > 1:
+        score = float(metrics.rms_score(rollout(policy, episodes.scenario, episodes.seeds).error).mean())
+        label = f"ensemble of {len(runs)} (mean action): {score:.2f} deg"
+        ax.plot([end], [score], "*", ms=14, color="black", label=label)
     for label, level, colour in _levels(policy, episodes):
         ax.axhline(level, color=colour, ls="--", label=f"{label}: {level:.2f} deg")
     ax.set_xlabel(f"agent decisions (of {policy.period * policy.dt * 1e3:g} ms, all joints)")
     ax.set_ylabel("RMS tracking error [deg]")
-    ax.set_title(f"Learning curve, {run.name} ({n} validations of {episodes.episodes} episodes)")
+    ax.set_title(f"Learning curve, {run.name} ({n} validations of {episodes.episodes} episodes)", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     fig.tight_layout()
     write_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)

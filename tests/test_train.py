@@ -302,6 +302,13 @@ def test_resume_skips_a_checkpoint_cut_by_the_kill(smoke, tmp_path, capsys):
     assert "resuming from " + buffers[-2].name.replace("_replay_buffer", "").replace(".pkl", ".zip") in err
 
 
+def shipped_members(path):
+    """The model files of a shipped model: its zip, or its ensemble's members."""
+    from eval.ensemble import read_manifest
+
+    return read_manifest(path) if path.name == "ensemble.yml" else [path]
+
+
 def test_shipped_models_load_and_act():
     import gymnasium as gym
 
@@ -315,8 +322,9 @@ def test_shipped_models_load_and_act():
     assert residual.controller.kappa.tolist() == [KAPPA_RAD] * 3 and residual.limit_v == 10.0
     assert pure.controller is None and pure.limit_v == 10.0
     for name, path in shipped_models().items():
-        for f in ("config.yml", "command.txt"):
-            assert (path.parent / f).exists(), (name, f)
+        for member in shipped_members(path):
+            for f in ("config.yml", "command.txt", "validation.json"):
+                assert (member.parent / f).exists(), (name, member, f)
         policy = make_policy(name)
         env = gym.make("ThreeDofArm-v0")
         obs, _ = env.reset(seed=1_000_000)
@@ -333,13 +341,20 @@ def test_the_shipped_models_configs_are_what_the_documented_commands_resolve():
     from baselines.registry import shipped_models
     from train.cli import load_hyperparams
 
-    shipped = {name: yaml.safe_load((p.parent / "config.yml").read_text()) for name, p in shipped_models().items()}
     residual = load_hyperparams("sac")
-    assert shipped["residual-sac"] == residual
     pure = dict(residual)
     kept = {k: v for k, v in residual["env_kwargs"].items() if k != "base_kappa"}
     pure["env_kwargs"] = {**kept, "base": False, "residual_limit": None}
-    assert shipped["sac-pure"] == pure
+    expected = {"residual-sac": residual, "sac-pure": pure}
     for name, path in shipped_models().items():
-        command = (path.parent / "command.txt").read_text().split()
-        assert command[:3] == ["astsmc-train", "--algo", "sac"] and ("--no-base" in command) == (name == "sac-pure")
+        members = shipped_members(path)
+        for member in members:
+            assert yaml.safe_load((member.parent / "config.yml").read_text()) == expected[name], (name, member)
+            command = (member.parent / "command.txt").read_text().split()
+            assert command[:3] == ["astsmc-train", "--algo", "sac"] and ("--no-base" in command) == (name == "sac-pure")
+        if path.name == "ensemble.yml":  # the ensemble's own command: one member per seed, same flags
+            command = yaml.safe_load(path.read_text())["command"].split()
+            seeds = yaml.safe_load(path.read_text())["seeds"]
+            assert command[:3] == ["astsmc-train", "--algo", "sac"] and ("--no-base" in command) == (name == "sac-pure")
+            assert command[command.index("--seeds") + 1 :][: len(seeds)] == [str(s) for s in seeds]
+            assert [m.parent.name for m in members] == [f"seed_{s}" for s in seeds]

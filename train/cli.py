@@ -1,6 +1,7 @@
 """``astsmc-train``: train a residual agent on ThreeDofArmResidual-v0 with stable-baselines3.
 
     astsmc-train --algo sac --seed 0 --threads 1 --out runs/residual-sac [--config FILE] [--resume]
+    astsmc-train --algo sac --seeds 0 1 --out runs/residual-sac     # an ensemble (train.ensemble)
 
 Hyperparameters come from ``train/hyperparams/{algo}.yml`` (rl-baselines3-zoo's layout, keyed
 by env id), overridden by ``--config FILE`` (a YAML mapping of the same keys) and by the
@@ -243,12 +244,25 @@ def train(args: argparse.Namespace, command: str) -> Path:
     return out
 
 
+def _saved_args(out: Path) -> dict[str, Any]:
+    """The ``args.yml`` of the run in ``out`` ({} when there is none or it is unreadable)."""
+    try:
+        saved = yaml.safe_load((out / "args.yml").read_text())
+    except (OSError, yaml.YAMLError):
+        return {}
+    return saved if isinstance(saved, dict) else {}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line; returns the exit status (2 for bad input, with one line on stderr)."""
     p = argparse.ArgumentParser(description="Train a residual agent on ThreeDofArmResidual-v0.")
     p.add_argument("--algo", choices=ALGOS, default="sac")
     p.add_argument("--timesteps", type=int, help="agent steps (decisions), summed over sub-envs")
     p.add_argument("--seed", type=int, default=0, help="training seed (episodes from TRAIN_SEEDS)")
+    p.add_argument(
+        "--seeds", type=int, nargs="+", help="train an ensemble: one member per seed, side by side (train.ensemble)"
+    )
+    p.add_argument("--jobs", type=int, help="with --seeds: members trained at once (default: one per core)")
     p.add_argument("--out", required=True, help="the run's folder")
     p.add_argument("--config", help="YAML file of hyperparameters overriding train/hyperparams/ALGO.yml")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
@@ -262,7 +276,21 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--timesteps: expected a positive number, got {args.timesteps}")
         if args.seed < 0:
             raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
-        train(args, command)
+        if args.seeds is not None and min(args.seeds) < 0:
+            raise ValueError(f"--seeds: expected non-negative integers, got {args.seeds}")
+        if args.jobs is not None and args.jobs < 1:
+            raise ValueError(f"--jobs: expected a positive number, got {args.jobs}")
+        if args.resume and args.seeds is None:  # an ensemble's folder resumes as an ensemble
+            saved = _saved_args(Path(args.out))
+            if saved.get("seeds"):
+                for key in ("algo", "seeds", "no_base", "timesteps", "config"):
+                    setattr(args, key, saved.get(key, getattr(args, key)))
+        if args.seeds is not None:
+            from train.ensemble import train_ensemble
+
+            train_ensemble(args, command)
+        else:
+            train(args, command)
     except ValueError as e:
         print(f"astsmc-train: error: {e}", file=sys.stderr)
         return 2

@@ -1,0 +1,115 @@
+"""``astsmc-train --seeds S1 S2 ...``: an ensemble, one training per seed, run side by side.
+
+Each member is an ordinary run of ``astsmc-train`` (``python -m train ... --seed S --out
+OUT/seed_S``) in its own process, with the same algorithm, configuration, budget and flags;
+at most ``--jobs`` run at once (default: one per core), each with ``--threads / jobs`` torch
+threads. A member's output goes to ``OUT/seed_S.log``. When every member has finished,
+``OUT/ensemble.yml`` (:mod:`eval.ensemble`) lists their ``best_model.zip``: as a policy the
+ensemble acts with the mean of the members' deterministic actions. ``--resume`` continues
+every member that has not finished (from its last checkpoint, or from scratch if it had none)
+and leaves finished ones alone. A progress bar counts the members' validated timesteps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from eval.ensemble import MANIFEST, write_manifest
+from eval.io import write_atomic
+from train.cli import load_hyperparams
+
+__all__ = ["member_command", "train_ensemble"]
+
+
+def member_command(args: argparse.Namespace, seed: int, threads: int, resume: bool) -> list[str]:
+    """The command line of the member of seed ``seed`` (``python -m train ...``)."""
+    cmd = [sys.executable, "-m", "train", "--algo", args.algo, "--seed", str(seed)]
+    cmd += ["--out", str(Path(args.out) / f"seed_{seed}"), "--threads", str(threads), "--no-progress"]
+    if args.timesteps is not None:
+        cmd += ["--timesteps", str(args.timesteps)]
+    if args.config:
+        cmd += ["--config", str(Path(args.config).resolve())]
+    if args.no_base:
+        cmd.append("--no-base")
+    if resume:
+        cmd.append("--resume")
+    return cmd
+
+
+def _validated_timesteps(run: Path) -> int:
+    """The last validated timestep of a member's run (0 before its first validation)."""
+    try:
+        curve = json.loads((run / "validation.json").read_text())["curve"]
+        return int(curve[-1]["timesteps"]) if curve else 0
+    except (OSError, ValueError, KeyError, IndexError, TypeError):
+        return 0
+
+
+def train_ensemble(args: argparse.Namespace, command: str) -> Path:
+    """Train (or resume) one member per seed of ``args.seeds``; returns the ensemble's manifest.
+
+    Raises:
+        ValueError: a bad configuration (before anything is written), an ``--out`` that holds
+            another run, or members that failed (naming their seeds and logs).
+    """
+    from tqdm import tqdm
+
+    seeds = list(dict.fromkeys(args.seeds))
+    if len(seeds) != len(args.seeds):
+        raise ValueError(f"--seeds: expected distinct seeds, got {args.seeds}")
+    params = load_hyperparams(args.algo, args.config)  # a bad config fails before the folder exists
+    total = int(args.timesteps if args.timesteps is not None else params["n_timesteps"])
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()) and not args.resume:
+        raise ValueError(f"--out: {str(out)!r} already holds a run; pass --resume to continue it, or another folder")
+    runs = {s: out / f"seed_{s}" for s in seeds}
+    if args.resume and not any((r / "config.yml").is_file() for r in runs.values()):
+        raise ValueError(f"--resume: {str(out)!r} holds no ensemble to resume (no seed_S/config.yml)")
+    jobs = max(1, min(args.jobs or os.cpu_count() or 1, len(seeds)))
+    threads = max(1, args.threads // jobs)
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.resume:
+        write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
+        write_atomic(out / "command.txt", command + "\n")
+    todo = [s for s in seeds if not (runs[s] / "final_model.zip").is_file()]
+    running: dict[int, subprocess.Popen[bytes]] = {}
+    failed: list[int] = []
+    bar = tqdm(total=total * len(seeds), unit="step", desc=f"{len(seeds)} members", disable=args.no_progress)
+    try:
+        while todo or running:
+            while todo and len(running) < jobs:
+                s = todo.pop(0)
+                cmd = member_command(args, s, threads, resume=(runs[s] / "config.yml").is_file())
+                with open(out / f"seed_{s}.log", "ab") as log:
+                    running[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+            time.sleep(0.5)
+            for s, proc in list(running.items()):
+                if proc.poll() is not None:
+                    del running[s]
+                    if proc.returncode != 0:
+                        failed.append(s)
+            bar.n = sum(min(total, _validated_timesteps(r)) for r in runs.values())
+            bar.refresh()
+    finally:  # an interrupted ensemble stops its members; --resume continues them
+        for proc in running.values():
+            proc.terminate()
+        for proc in running.values():
+            proc.wait()
+        bar.close()
+    if failed:
+        logs = ", ".join(str(out / f"seed_{s}.log") for s in failed)
+        raise ValueError(f"members of seeds {failed} failed; see {logs} (rerun with --resume to continue them)")
+    manifest = write_manifest(out / MANIFEST, [runs[s] / "best_model.zip" for s in seeds], seeds=seeds, command=command)
+    for s in seeds:
+        lines = (out / f"seed_{s}.log").read_text().strip().splitlines()
+        print(f"seed {s}: {lines[-1] if lines else 'done'}")
+    print(f"ensemble of {len(seeds)} members: {manifest}")
+    return manifest
