@@ -77,27 +77,35 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     loads as above, they must share their residual settings, and the policy acts with the
     mean of their actions.
     """
+    from astsmc_gym.per_joint import JointSharedAgent
     from astsmc_gym.residual import ResidualAgentPolicy
     from eval.ensemble import MeanAgent, manifest_path, read_manifest
 
     manifest = manifest_path(path)
     if manifest is None:
-        agent, settings = _load_member(Path(path))
-        return ResidualAgentPolicy.from_settings(agent, settings, dt)
+        agent, settings, per_joint = _load_member(Path(path))
+        return ResidualAgentPolicy.from_settings(JointSharedAgent(agent) if per_joint else agent, settings, dt)
     files = read_manifest(manifest)
     members = [_load_member(p) for p in files]
-    first = members[0][1]
-    for p, (_, settings) in zip(files, members, strict=True):
+    _, first, per_joint = members[0]
+    for p, (_, settings, joint) in zip(files, members, strict=True):
         differ = [k for k in first._fields if getattr(first, k) != getattr(settings, k)]
+        if joint != per_joint:
+            differ.append(f"per_joint: {joint!r} vs {per_joint!r}")
         if differ:
-            what = ", ".join(f"{k}: {getattr(settings, k)!r} vs {getattr(first, k)!r}" for k in differ)
+            what = ", ".join(
+                k if ":" in k else f"{k}: {getattr(settings, k)!r} vs {getattr(first, k)!r}" for k in differ
+            )
             msg = f"ensemble {str(manifest)!r}: member {str(p)!r} has other residual settings than the first"
             raise ValueError(f"{msg} ({what})")
-    return ResidualAgentPolicy.from_settings(MeanAgent([a for a, _ in members]), first, dt)
+    agent = MeanAgent([a for a, _, _ in members])  # per joint: one mean over the members, split once
+    return ResidualAgentPolicy.from_settings(JointSharedAgent(agent) if per_joint else agent, first, dt)
 
 
-def _load_member(p: Path) -> tuple[Any, Any]:
-    """One trained residual model: (its agent, as the residual env's agent; its settings)."""
+def _load_member(p: Path) -> tuple[Any, Any, bool]:
+    """One trained residual model: (the SB3 model, its residual settings, whether it is a
+    per-joint policy).
+    """
     import yaml
 
     from astsmc_gym.residual_env import ResidualSettings, residual_settings
@@ -116,12 +124,7 @@ def _load_member(p: Path) -> tuple[Any, Any]:
         settings = residual_settings(**own)
     except ValueError as e:
         raise ValueError(f"residual model {str(p)!r}: config.yml's env_kwargs: {e}") from None
-    agent = load_sb3_policy(p)
-    if cfg.get("per_joint", False):
-        from astsmc_gym.per_joint import JointSharedAgent
-
-        agent = JointSharedAgent(agent)
-    return agent, settings
+    return load_sb3_policy(p), settings, bool(cfg.get("per_joint", False))
 
 
 def make_policy(spec: str, dt: float = DT) -> Any:

@@ -8,6 +8,10 @@ the policy class from the algorithm, replaces every other pickled entry by a har
 placeholder (SB3's documented ``custom_objects`` safeguard), and SB3 then reads the weights
 with ``torch.load(weights_only=True)``, which refuses anything but tensors.
 
+A model loads for prediction: its replay buffer is not allocated (``buffer_size`` 1), and a
+file loads once per process (a cache keyed by its path, size and modification time; the
+leaderboard builds each policy once per suite). Treat the returned model as read-only.
+
 What remains of the risk: a malicious file can still hold wrong weights (a policy that acts
 badly), and a bug in torch's or zipfile's readers could be exploited; load untrusted models
 in a sandbox all the same.
@@ -52,8 +56,12 @@ def _space_from_json(entry: dict[str, Any], key: str, where: str) -> Any:
     return spaces.Box(low.astype(dtype), high.astype(dtype), shape, dtype)
 
 
+_CACHE: dict[tuple[str, int, int, str | None], Any] = {}
+
+
 def load_sb3_policy(path: str | Path, algo: str | None = None) -> Any:
-    """Load a stable-baselines3 model for prediction, without unpickling anything.
+    """Load a stable-baselines3 model for prediction, without unpickling anything (cached per
+    file and modification; see the module docstring).
 
     Args:
         path: the model's ``.zip``.
@@ -67,6 +75,15 @@ def load_sb3_policy(path: str | Path, algo: str | None = None) -> Any:
     where = f"model file {str(p)!r}"
     if not p.is_file():
         raise ValueError(f"{where}: no such file")
+    stat = p.stat()
+    key = (str(p.resolve()), stat.st_size, stat.st_mtime_ns, algo)
+    if key not in _CACHE:
+        _CACHE[key] = _load(p, algo, where)
+    return _CACHE[key]
+
+
+def _load(p: Path, algo: str | None, where: str) -> Any:
+    """:func:`load_sb3_policy` without the cache."""
     if not zipfile.is_zipfile(p):
         raise ValueError(f"{where}: not a stable-baselines3 model (not a zip archive, or truncated)")
     try:
@@ -100,6 +117,8 @@ def load_sb3_policy(path: str | Path, algo: str | None = None) -> Any:
             custom[key] = _space_from_json(entry, key, where)
         else:
             custom[key] = _placeholder(key, cls)
+    if "buffer_size" in data:  # prediction needs no replay buffer (SB3 would allocate it in full)
+        custom["buffer_size"] = 1
     try:
         return cls.load(p, custom_objects=custom, device="cpu")
     except Exception as e:  # a failed load is one line, whatever the library raised

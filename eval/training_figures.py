@@ -28,7 +28,7 @@ from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.suites import VALIDATION_SUITE, Suite, get_suite, load_suite
 from baselines.registry import load_residual_agent, make_policy
 from baselines.smc import ASTSMC
-from eval.ensemble import MeanAgent, manifest_path, read_manifest
+from eval.ensemble import manifest_path, read_manifest
 from eval.io import write_with
 
 __all__ = ["learning_curve", "main", "tracking_comparison"]
@@ -84,8 +84,7 @@ def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
 
     runs = member_runs(run)
     episodes = validation_episodes(run)
-    agents = policy.agent.agents if isinstance(policy.agent, MeanAgent) else [policy.agent]
-    per_joint = isinstance(agents[0], JointSharedAgent)  # SB3 counts three timesteps per decision
+    per_joint = isinstance(policy.agent, JointSharedAgent)  # SB3 counts three timesteps per decision
     fig, ax = plt.subplots(figsize=(7, 4))
     n, end = 0, 0.0
     for k, member in enumerate(runs):

@@ -11,7 +11,7 @@ import yaml
 pytest.importorskip("stable_baselines3")
 
 from baselines.registry import load_residual_agent, make_policy, policy_label
-from eval.ensemble import MeanAgent, read_manifest, write_manifest
+from eval.ensemble import MeanAgent, StackedActors, read_manifest, write_manifest
 from train.cli import main
 
 TINY = {
@@ -55,6 +55,31 @@ def test_mean_agent_averages_the_members_deterministic_actions():
         MeanAgent([])
 
 
+def test_stacked_actors_equal_the_members_own_predict(ensemble):
+    import gymnasium as gym
+    from stable_baselines3 import PPO, TD3
+
+    from eval.models import load_sb3_policy
+
+    rng = np.random.default_rng(1)
+    sac = [load_sb3_policy(ensemble / f"seed_{s}" / "best_model.zip") for s in (3, 4)]
+    env = gym.make("Pendulum-v1")  # action space [-2, 2]: the rescaling is exercised
+    td3 = [TD3("MlpPolicy", env, seed=s, policy_kwargs={"net_arch": [16, 8]}, device="cpu") for s in (0, 1)]
+    for models, n_obs in ((sac, 14), (td3, 3)):
+        obs = rng.uniform(-3, 3, (7, n_obs)).astype(np.float32)
+        stacked = StackedActors.from_sb3(models)
+        own = np.stack([m.predict(obs, deterministic=True)[0] for m in models])
+        np.testing.assert_allclose(stacked(obs), own, rtol=0, atol=2e-6)
+        assert not np.allclose(own[0], own[1])
+        mean, _ = MeanAgent(models).predict(obs[0])  # one observation
+        np.testing.assert_allclose(mean, own[:, 0].mean(axis=0), rtol=0, atol=2e-6)
+    # what it cannot stack: another algorithm, or members of different shapes
+    assert StackedActors.from_sb3([PPO("MlpPolicy", env, n_steps=64, device="cpu")]) is None
+    other = TD3("MlpPolicy", env, seed=2, policy_kwargs={"net_arch": [16, 16]}, device="cpu")
+    assert StackedActors.from_sb3([td3[0], other]) is None
+    assert MeanAgent([td3[0], other]).stacked is None  # falls back to the members' predict
+
+
 def test_an_ensemble_run_trains_one_member_per_seed(ensemble):
     manifest = yaml.safe_load((ensemble / "ensemble.yml").read_text())
     assert manifest["members"] == ["seed_3/best_model.zip", "seed_4/best_model.zip"]
@@ -72,7 +97,8 @@ def test_an_ensemble_run_trains_one_member_per_seed(ensemble):
 def test_the_ensemble_acts_with_the_mean_of_its_members(ensemble):
     policy = make_policy(f"residual:{ensemble}")
     members = [load_residual_agent(ensemble / f"seed_{s}" / "best_model.zip") for s in (3, 4)]
-    assert isinstance(policy.agent, MeanAgent) and policy.period == members[0].period
+    assert isinstance(policy.agent.agent, MeanAgent) and policy.period == members[0].period
+    assert policy.agent.agent.stacked is not None  # SB3 SAC members: evaluated together
     obs = np.random.default_rng(0).uniform(-2, 2, (5, 33)).astype(np.float32)
     each = [m.agent.predict(obs, deterministic=True)[0] for m in members]
     np.testing.assert_allclose(policy.agent.predict(obs)[0], (each[0] + each[1]) / 2, rtol=0, atol=1e-7)
@@ -162,3 +188,21 @@ def test_training_figures_of_an_ensemble(ensemble, tmp_path):
     figures([str(ensemble), "--out", str(tmp_path)])
     for name in ("learning_curve.png", "tracking_residual.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_model_file_loads_once_and_reloads_when_it_changes(ensemble, tmp_path):
+    import os
+
+    from eval.models import load_sb3_policy
+
+    path = tmp_path / "m.zip"
+    shutil.copy(ensemble / "seed_3" / "best_model.zip", path)
+    first = load_sb3_policy(path)
+    assert load_sb3_policy(path) is first  # the leaderboard builds a policy per suite
+    assert first.replay_buffer is None or first.replay_buffer.buffer_size == 1  # no 1 M-entry buffer
+    shutil.copy(ensemble / "seed_4" / "best_model.zip", path)
+    os.utime(path, ns=(path.stat().st_atime_ns, path.stat().st_mtime_ns + 10**9))
+    second = load_sb3_policy(path)
+    assert second is not first
+    obs = np.zeros((1, 14), np.float32)
+    assert not np.array_equal(first.predict(obs, deterministic=True)[0], second.predict(obs, deterministic=True)[0])
