@@ -252,7 +252,7 @@ def _series(
 @numba.njit(cache=True, nogil=True)
 def _update(
     now: int,
-    due: np.ndarray,
+    every: bool,
     origin: np.ndarray,
     starts: np.ndarray,
     targets: np.ndarray,
@@ -265,41 +265,52 @@ def _update(
     dt: float,
     out: np.ndarray,
     next_switch: np.ndarray,
-) -> None:  # pragma: no cover - compiled
+    episode_next: np.ndarray,
+) -> int:  # pragma: no cover - compiled
     """Write the reference at global period ``now`` into ``out`` for the (episode, joint)
-    pairs ``due`` (flat indices ``3 i + j``) and set their next switch [global period].
+    pairs that are due (``next_switch <= now``, or all with ``every``) and set their next
+    switch [global period], and ``episode_next`` (the earliest of each episode's three).
+    Returns the earliest next switch of the batch: one pass over the episodes.
     """
     s = starts.shape[2]
-    for d in due:
-        i, j = d // 3, d % 3
-        m, p, v, a = _point(
-            now - origin[i],
-            idx[i, j],
-            starts[i, j],
-            targets[i, j],
-            theta0[i, j],
-            move[i, j],
-            amp[i, j],
-            omega[i, j],
-            phase[i, j],
-            dt,
-        )
-        idx[i, j] = m
-        if m + 1 < s and starts[i, j, m + 1] < _NEVER:
-            next_switch[i, j] = origin[i] + starts[i, j, m + 1]
-        else:
-            next_switch[i, j] = _NEVER
-        out[i, j] = p
-        out[i, 3 + j] = v
-        out[i, 6 + j] = a
+    earliest = _NEVER
+    for i in range(origin.shape[0]):
+        if not every and episode_next[i] > now:
+            earliest = min(earliest, episode_next[i])
+            continue
+        for j in range(3):
+            if every or next_switch[i, j] <= now:
+                m, p, v, a = _point(
+                    now - origin[i],
+                    idx[i, j],
+                    starts[i, j],
+                    targets[i, j],
+                    theta0[i, j],
+                    move[i, j],
+                    amp[i, j],
+                    omega[i, j],
+                    phase[i, j],
+                    dt,
+                )
+                idx[i, j] = m
+                if m + 1 < s and starts[i, j, m + 1] < _NEVER:
+                    next_switch[i, j] = origin[i] + starts[i, j, m + 1]
+                else:
+                    next_switch[i, j] = _NEVER
+                out[i, j] = p
+                out[i, 3 + j] = v
+                out[i, 6 + j] = a
+        episode_next[i] = min(next_switch[i, 0], min(next_switch[i, 1], next_switch[i, 2]))
+        earliest = min(earliest, episode_next[i])
+    return earliest
 
 
 class ReferenceBatch:
     """The references of ``n`` episodes, advanced one control period at a time.
 
     Between the switches of a steps-only batch an update costs one integer comparison; at a
-    switch, one vectorised search for the due (episode, joint) pairs and a compiled pass over
-    those alone (a large batch of step references switches somewhere nearly every period).
+    switch, one compiled pass that rewrites the due (episode, joint) pairs alone and finds the
+    next switch (a large batch of step references switches somewhere nearly every period).
     With a min-jerk move or a sinusoid anywhere in the batch, every pair is due every period.
     """
 
@@ -315,9 +326,9 @@ class ReferenceBatch:
         self._omega = np.zeros((n, N_JOINTS))
         self._phase = np.zeros((n, N_JOINTS))
         self._next_switch = np.zeros((n, N_JOINTS), dtype=np.int64)  # global period
+        self._episode_next = np.zeros(n, dtype=np.int64)  # each episode's earliest next switch
         self._next_event = 0
         self._continuous = False  # some episode has a min-jerk move or a sinusoid
-        self._all = np.arange(n * N_JOINTS)
 
     def load(self, rows: np.ndarray, refs: list[ReferenceRow], theta0: np.ndarray, now: int) -> None:
         """Start new episodes in ``rows`` at global period ``now`` (their k = 0)."""
@@ -342,6 +353,7 @@ class ReferenceBatch:
         self._origin[rows] = now
         self._idx[rows] = 0
         self._next_switch[rows] = now  # due: the next update writes these rows
+        self._episode_next[rows] = now
         self._continuous = bool(np.any(self._move > 0) or np.any(self._amp != 0))
         self._next_event = min(self._next_event, now)
 
@@ -349,15 +361,11 @@ class ReferenceBatch:
         """Write the reference at global period ``now`` into ``out`` (shape ``(n, 9)``:
         theta_ref [deg], theta_ref_d [deg/s], theta_ref_dd [deg/s^2]).
         """
-        if self._continuous:
-            due = self._all
-        elif now < self._next_event:
+        if not self._continuous and now < self._next_event:
             return
-        else:
-            due = np.flatnonzero(self._next_switch.ravel() <= now)
-        _update(
+        earliest = _update(
             now,
-            due,
+            self._continuous,
             self._origin,
             self._starts,
             self._targets,
@@ -370,6 +378,7 @@ class ReferenceBatch:
             self.dt,
             out,
             self._next_switch,
+            self._episode_next,
         )
         # every pair is due next period in a continuous batch: no need to look for the next switch
-        self._next_event = now + 1 if self._continuous else int(self._next_switch.min())
+        self._next_event = now + 1 if self._continuous else int(earliest)
