@@ -14,8 +14,10 @@ keeps what they share.
 When the members are stable-baselines3 SAC or TD3 models with MLP actors of the same shape
 (what ``astsmc-train`` writes), :class:`StackedActors` evaluates the K actors in one pass of
 numpy ``matmul`` over stacked weights (float32, as torch computes them; equal to the members'
-own ``predict`` to float32 round-off, tested), instead of K calls of SB3's ``predict``: an
-ensemble of four then costs less per decision than one SB3 call.
+own ``predict`` to float32 round-off, tested), instead of K calls of SB3's ``predict``: for
+the shipped ensemble of four (per-joint [128, 128] actors, 100 episodes = 300 rows a decision)
+one call takes about 1.6 times one SB3 ``predict`` of one member (591 against 361 us), not 4
+times.
 
 The manifest is plain YAML beside the members' folders::
 
