@@ -89,15 +89,11 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     members = [_load_member(p) for p in files]
     _, first, per_joint = members[0]
     for p, (_, settings, joint) in zip(files, members, strict=True):
-        differ = [k for k in first._fields if getattr(first, k) != getattr(settings, k)]
-        if joint != per_joint:
-            differ.append(f"per_joint: {joint!r} vs {per_joint!r}")
+        mine, theirs = {**settings._asdict(), "per_joint": joint}, {**first._asdict(), "per_joint": per_joint}
+        differ = [f"{k}: {mine[k]!r} vs {theirs[k]!r}" for k in mine if mine[k] != theirs[k]]
         if differ:
-            what = ", ".join(
-                k if ":" in k else f"{k}: {getattr(settings, k)!r} vs {getattr(first, k)!r}" for k in differ
-            )
             msg = f"ensemble {str(manifest)!r}: member {str(p)!r} has other residual settings than the first"
-            raise ValueError(f"{msg} ({what})")
+            raise ValueError(f"{msg} ({', '.join(differ)})")
     agent = MeanAgent([a for a, _, _ in members])  # per joint: one mean over the members, split once
     return ResidualAgentPolicy.from_settings(JointSharedAgent(agent) if per_joint else agent, first, dt)
 

@@ -47,6 +47,7 @@ __all__ = ["MANIFEST", "MeanAgent", "StackedActors", "manifest_path", "read_mani
 #: the manifest's file name in an ensemble's folder
 MANIFEST = "ensemble.yml"
 _COMBINE = ("mean",)
+_KEYS = ("combine", "command", "members", "seeds")
 
 
 class StackedActors:
@@ -179,9 +180,9 @@ def read_manifest(path: str | Path) -> list[Path]:
         raise ValueError(f"{where}: not valid YAML ({e})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected a mapping with 'members', got {type(data).__name__}")
-    unknown = sorted(set(data) - {"combine", "members", "seeds", "command"})
+    unknown = sorted(set(data) - set(_KEYS))
     if unknown:
-        raise ValueError(f"{where}: unknown keys {unknown}; valid keys are ['combine', 'command', 'members', 'seeds']")
+        raise ValueError(f"{where}: unknown keys {unknown}; valid keys are {list(_KEYS)}")
     combine = data.get("combine", "mean")
     if combine not in _COMBINE:
         raise ValueError(f"{where}: combine: expected one of {list(_COMBINE)}, got {combine!r}")

@@ -33,7 +33,7 @@ from astsmc_gym.params import DT
 from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, check_training_seeds, load_suite
 from eval.io import write_atomic
 
-__all__ = ["load_hyperparams", "main", "train"]
+__all__ = ["check_out_folder", "load_hyperparams", "main", "saved_args", "train"]
 
 HYPERPARAMS = Path(__file__).with_name("hyperparams")
 #: keys of ours beside SB3's constructor arguments
@@ -159,13 +159,12 @@ def train(args: argparse.Namespace, command: str) -> Path:
     from train.vec_env import NativeVecEnv, PerJointVecEnv
 
     out = Path(args.out)
-    if out.exists() and any(out.iterdir()) and not args.resume:
-        raise ValueError(f"--out: {str(out)!r} already holds a run; pass --resume to continue it, or another folder")
+    check_out_folder(out, args.resume)
     if args.resume and not (out / "config.yml").exists():
         raise ValueError(f"--resume: {str(out)!r} holds no run to resume (no config.yml)")
     if args.resume:  # the run's own settings, whatever the flags say now
         params = yaml.safe_load((out / "config.yml").read_text())
-        saved = yaml.safe_load((out / "args.yml").read_text()) if (out / "args.yml").exists() else {}
+        saved = saved_args(out)
         for key in ("algo", "seed", "no_base"):
             if key in saved:
                 setattr(args, key, saved[key])
@@ -244,7 +243,13 @@ def train(args: argparse.Namespace, command: str) -> Path:
     return out
 
 
-def _saved_args(out: Path) -> dict[str, Any]:
+def check_out_folder(out: Path, resume: bool) -> None:
+    """Refuse an ``--out`` that already holds files, unless the run is resumed."""
+    if out.exists() and any(out.iterdir()) and not resume:
+        raise ValueError(f"--out: {str(out)!r} already holds a run; pass --resume to continue it, or another folder")
+
+
+def saved_args(out: Path) -> dict[str, Any]:
     """The ``args.yml`` of the run in ``out`` ({} when there is none or it is unreadable)."""
     try:
         saved = yaml.safe_load((out / "args.yml").read_text())
@@ -281,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.jobs is not None and args.jobs < 1:
             raise ValueError(f"--jobs: expected a positive number, got {args.jobs}")
         if args.resume and args.seeds is None:  # an ensemble's folder resumes as an ensemble
-            saved = _saved_args(Path(args.out))
+            saved = saved_args(Path(args.out))
             if saved.get("seeds"):
                 for key in ("algo", "seeds", "no_base", "timesteps", "config"):
                     setattr(args, key, saved.get(key, getattr(args, key)))

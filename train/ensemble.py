@@ -24,7 +24,7 @@ import yaml
 
 from eval.ensemble import MANIFEST, write_manifest
 from eval.io import write_atomic
-from train.cli import load_hyperparams
+from train.cli import check_out_folder, load_hyperparams
 
 __all__ = ["member_command", "train_ensemble"]
 
@@ -68,8 +68,7 @@ def train_ensemble(args: argparse.Namespace, command: str) -> Path:
     params = load_hyperparams(args.algo, args.config)  # a bad config fails before the folder exists
     total = int(args.timesteps if args.timesteps is not None else params["n_timesteps"])
     out = Path(args.out)
-    if out.exists() and any(out.iterdir()) and not args.resume:
-        raise ValueError(f"--out: {str(out)!r} already holds a run; pass --resume to continue it, or another folder")
+    check_out_folder(out, args.resume)
     runs = {s: out / f"seed_{s}" for s in seeds}
     if args.resume and not any((r / "config.yml").is_file() for r in runs.values()):
         raise ValueError(f"--resume: {str(out)!r} holds no ensemble to resume (no seed_S/config.yml)")
