@@ -2,9 +2,9 @@
 
 :class:`ArmBatch` holds ``n`` episodes in lockstep: their plants (drawn from a
 :class:`~astsmc_gym.scenarios.Scenario`), states, references, and the observation buffer. The
-physics is :func:`astsmc_gym.plant.step`; this module only does the bookkeeping around it
-(saturation, references, reward, failure). The scalar env is an ``ArmBatch`` of one, so the
-two envs cannot drift apart.
+physics is :func:`astsmc_gym.plant.advance`; this module only does the bookkeeping around it
+(references, reward, failure, observation), in the same compiled call a period. The scalar
+env is an ``ArmBatch`` of one, so the two envs cannot drift apart.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from astsmc_gym import plant
+from astsmc_gym._jit import njit_noalias
 from astsmc_gym.params import ENVELOPE_DEG, N_JOINTS
 from astsmc_gym.plant import Discretization, PlantParams
 from astsmc_gym.references import ReferenceBatch
@@ -137,9 +138,22 @@ class ArmBatch:
             self.dt,
         )
         self._noise_rngs: list[np.random.Generator | None] = [None] * n
-        self.limit = self._meta[:, 1]
-        self.limit[:] = np.iinfo(np.int64).max
-        self._arg0 = np.zeros((n, N_JOINTS))  # theta_d / v_F at the period's start, for the friction
+        self._meta[:, 1] = np.iinfo(np.int64).max
+        self._make_views()
+
+    def _make_views(self) -> None:
+        """Views into the batch's arrays: each episode's origin and length, and the flat rows
+        the compiled period reads (rebuilt after unpickling, which does not keep views).
+        """
+        self.origin, self.limit = self._meta[:, 0], self._meta[:, 1]
+        self._rows, self._k = plant.flat_views(self.state, self.disc)
+
+    def __getstate__(self) -> dict[str, object]:
+        return {k: v for k, v in self.__dict__.items() if k not in ("origin", "limit", "_rows", "_k")}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._make_views()
 
     @property
     def theta(self) -> np.ndarray:
@@ -165,7 +179,6 @@ class ArmBatch:
         theta0 = np.stack([e.theta0 for e in episodes])
         self.state[0, rows] = theta0
         self.state[1, rows] = 0.0
-        self._arg0[rows] = 0.0
         self.state[2, rows] = np.sin(new.vibration_phase)
         self.state[3, rows] = np.cos(new.vibration_phase)
         self.origin[rows] = self.now
@@ -194,20 +207,10 @@ class ArmBatch:
         """Advance every episode by one period under ``action`` [V], shape ``(n, 3)``, already
         validated by :func:`check_action`; values beyond +-u_max are saturated.
         """
-        u, f, z0, z1 = plant.predict(self.state, action, self.u_max, self.disc, self._arg0)
         self.now += 1
-        self.ref.update(self.now, self.ref_buf)
-        obs, out, flags = _finish(
-            self.state,
-            self.disc.corr,
-            z0,
-            z1,
-            self.ref_buf,
-            self.disc.inv_width,
-            self._arg0,
-            self.now,
-            self._meta,
-            self.dt,
+        self.ref.update(self.now, self.ref_buf)  # the references at the period's end
+        obs, out, flags, u, f = _period(
+            *self._rows, action.reshape(-1), self._k, self.u_max, self.ref_buf, self.now, self._meta, self.dt
         )
         error, reward, time, failed, truncated = out[:, 0:3], out[:, 3], out[:, 4], flags[:, 0], flags[:, 1]
         if self._noisy:
@@ -232,52 +235,57 @@ def _assemble(ref: np.ndarray, theta: np.ndarray, omega: np.ndarray) -> np.ndarr
     return np.concatenate((ref, theta, omega), axis=1, dtype=np.float32)
 
 
-@numba.njit(cache=True, nogil=True)
-def _finish(
-    state: np.ndarray,
-    kc: np.ndarray,
-    z0: np.ndarray,
-    z1: np.ndarray,
+@njit_noalias()
+def _period(
+    s0: np.ndarray,
+    s1: np.ndarray,
+    s2: np.ndarray,
+    s3: np.ndarray,
+    action: np.ndarray,
+    k: np.ndarray,
+    u_max: float,
     ref: np.ndarray,
-    inv_width: np.ndarray,
-    arg0: np.ndarray,
     now: int,
     meta: np.ndarray,
     dt: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """Complete the period (:func:`plant.correct_element`), then the float32 observation, and
-    per episode error (3), reward and time in ``out`` ``(n, 5)`` and failure and truncation in
-    ``flags`` ``(n, 2)``, in one pass (three allocations, whatever n). Failed rows are clamped
-    to finite values so that no NaN or inf reaches an observation. Leaves the friction's
-    argument theta_d / v_F for the next period in ``arg0``. ``meta`` holds each episode's
-    origin and length [periods].
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """One period of the batch: :func:`plant.advance` over every element (a loop LLVM
+    vectorises), then per episode the float32 observation, error (3), reward and time in
+    ``out`` ``(n, 5)`` and failure and truncation in ``flags`` ``(n, 2)``; five allocations
+    whatever n. Failed rows are clamped to finite values so that no NaN or inf reaches an
+    observation. ``s0..s3``, ``action`` and ``k`` are flat (see :func:`plant.flat_views`),
+    ``ref`` holds the references at the period's end, ``meta`` each episode's origin and
+    length [periods]. Returns ``(obs, out, flags, u, f)``, u and f ``(n, 3)``.
     """
     n = ref.shape[0]
+    u_out, f_out = plant.advance(s0, s1, s2, s3, action, k, u_max)
     obs = np.empty((n, 15), dtype=np.float32)
     out = np.empty((n, 5))
     flags = np.zeros((n, 2), dtype=np.bool_)
     for i in range(n):
         sq = 0.0
+        failed = False
         for j in range(3):
-            plant.correct_element(state, kc, z0, z1, i, j)
-            e = ref[i, j] - state[0, i, j]
+            m = 3 * i + j
+            e = ref[i, j] - s0[m]
             out[i, j] = e
             sq += e * e
-            if not abs(state[0, i, j]) <= ENVELOPE_DEG or not abs(state[1, i, j]) < np.inf:
-                flags[i, 0] = True
+            if not abs(s0[m]) <= ENVELOPE_DEG or not abs(s1[m]) < np.inf:
+                failed = True
         out[i, 3] = sq * _REWARD_FACTOR
-        if flags[i, 0]:
-            for r in range(2):
-                for j in range(3):
-                    v = state[r, i, j]
-                    state[r, i, j] = 0.0 if v != v else min(max(v, -_BIG), _BIG)
+        if failed:
+            for m in range(3 * i, 3 * i + 3):
+                v = s0[m]
+                s0[m] = 0.0 if v != v else min(max(v, -_BIG), _BIG)
+                v = s1[m]
+                s1[m] = 0.0 if v != v else min(max(v, -_BIG), _BIG)
         for c in range(9):
             obs[i, c] = ref[i, c]
         for j in range(3):
-            obs[i, 9 + j] = state[0, i, j]
-            obs[i, 12 + j] = state[1, i, j]
-            arg0[i, j] = state[1, i, j] * inv_width[i, j]
-        k = now - meta[i, 0]
-        flags[i, 1] = k >= meta[i, 1] and not flags[i, 0]
-        out[i, 4] = k * dt
-    return obs, out, flags
+            obs[i, 9 + j] = s0[3 * i + j]
+            obs[i, 12 + j] = s1[3 * i + j]
+        steps = now - meta[i, 0]
+        flags[i, 0] = failed
+        flags[i, 1] = steps >= meta[i, 1] and not failed
+        out[i, 4] = steps * dt
+    return obs, out, flags, u_out.reshape((n, 3)), f_out.reshape((n, 3))

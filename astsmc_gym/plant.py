@@ -48,16 +48,19 @@ import numba
 import numpy as np
 import scipy.linalg
 
+from astsmc_gym._jit import njit_noalias
+
 __all__ = [
     "COEF_NAMES",
-    "CORR_NAMES",
     "Discretization",
     "PlantParams",
-    "correct_element",
+    "advance",
     "derivatives",
+    "flat_views",
     "perturbation",
-    "predict",
     "step",
+    "tanh",
+    "tanh_array",
 ]
 
 
@@ -119,7 +122,7 @@ def perturbation(p: PlantParams, t: np.ndarray | float, theta_d: np.ndarray) -> 
     return (
         p.rho * p.b * theta_d
         + p.vibration_amp * np.sin(2.0 * np.pi * p.vibration_freq * t + p.vibration_phase)
-        - p.friction * np.tanh(theta_d / p.friction_width)
+        - p.friction * tanh_array(theta_d / p.friction_width)
     )
 
 
@@ -134,7 +137,7 @@ def derivatives(
     return p.a * u + p.b * theta_d + p.c * theta + perturbation(p, t, theta_d)
 
 
-#: coefficients of the predictor, the last axis of :attr:`Discretization.coef`
+#: per-joint coefficients of one period's map, the first axis of :attr:`Discretization.coef`
 COEF_NAMES = (
     "p00",
     "p01",
@@ -151,19 +154,20 @@ COEF_NAMES = (
     "rho_b",
     "vibration_amp",
     "inv_width",  # a [deg/s^2/V], rho b [1/s], A [deg/s^2], 1/v_F [s/deg]
+    "neg_friction",
+    "g01",
+    "g11",  # -F [deg/s^2]; response to a forcing ramp
 )
-#: coefficients of the corrector, the last axis of :attr:`Discretization.corr`
-CORR_NAMES = ("neg_friction", "g01", "g11")  # -F [deg/s^2]; response to a forcing ramp
 
 
 @dataclass
 class Discretization:
     """Exact one-period maps of a batch for a control period ``dt`` [s].
 
-    ``coef`` has shape ``(n, 3, 15)`` and ``corr`` ``(n, 3, 3)`` (one joint's coefficients
-    side by side in memory), named by :data:`COEF_NAMES` and :data:`CORR_NAMES`;
-    ``inv_width`` = 1 / v_F [s/deg] is also kept apart, contiguous. Over one period, with
-    ``g_k`` the forcing at its start and ``dg = g_{k+1} - g_k`` [deg/s^2]::
+    ``coef`` has shape ``(18, n, 3)``, one row per name of :data:`COEF_NAMES` (rows side by
+    side in memory, so that a compiled loop reads each as a contiguous stream); an attribute
+    of that name is the row, ``(n, 3)``. Over one period, with ``g_k`` the forcing at its
+    start and ``dg = g_{k+1} - g_k`` [deg/s^2]::
 
         theta_next   = p00 theta + p01 theta_d + s0 w_s + c0 w_c + g00 g_k + g01 dg
         theta_d_next = p10 theta + p11 theta_d + s1 w_s + c1 w_c + p01 g_k + g11 dg
@@ -175,14 +179,10 @@ class Discretization:
 
     dt: float
     coef: np.ndarray
-    corr: np.ndarray
-    inv_width: np.ndarray
 
     def __getattr__(self, name: str) -> np.ndarray:
         if name in COEF_NAMES:
-            return self.coef[..., COEF_NAMES.index(name)]
-        if name in CORR_NAMES:
-            return self.corr[..., CORR_NAMES.index(name)]
+            return self.coef[COEF_NAMES.index(name)]
         raise AttributeError(name)
 
     @classmethod
@@ -222,27 +222,121 @@ class Discretization:
             "g01": e[..., 0, 5] / dt,
             "g11": e[..., 1, 5] / dt,
         }
-
-        def pack(names: tuple[str, ...]) -> np.ndarray:
-            return np.ascontiguousarray(np.stack([rows[k] for k in names], axis=-1), dtype=np.float64)
-
-        return cls(dt=float(dt), coef=pack(COEF_NAMES), corr=pack(CORR_NAMES), inv_width=pack(("inv_width",))[..., 0])
+        coef = np.ascontiguousarray(np.stack([rows[k] for k in COEF_NAMES]), dtype=np.float64)
+        return cls(dt=float(dt), coef=coef)
 
     def assign(self, rows: np.ndarray, other: Discretization) -> None:
-        """Overwrite the maps of episodes ``rows`` with those of ``other`` (same dt)."""
+        """Overwrite the maps of episodes ``rows`` with those of ``other`` (same dt), in place."""
         if other.dt != self.dt:
             raise ValueError(f"cannot mix control periods {self.dt} s and {other.dt} s in one batch")
-        self.coef[rows] = other.coef
-        self.corr[rows] = other.corr
-        self.inv_width[rows] = other.inv_width
+        self.coef[:, rows] = other.coef
+
+
+# Cephes' tanh (|x| < 0.625: x + x^3 P(x^2)/Q(x^2)) and exp (e^r = (Q + rP)/(Q - rP) on
+# |r| <= ln 2 / 2, after x = k ln 2 + r) coefficients (S. L. Moshier, Cephes Math Library)
+_TP = (-9.64399179425052238628e-1, -9.92877231001918586564e1, -1.61468768441708447952e3)
+_TQ = (1.12811678491632931402e2, 2.23548839060100448583e3, 4.84406305325125486048e3)
+_EP = (1.26177193074810590878e-4, 3.02994407707441961300e-2, 9.99999999999999999910e-1)
+_EQ = (3.00198505138664455042e-6, 2.52448340349684104192e-3, 2.27265548208155028766e-1, 2.00000000000000000009e0)
+_LOG2E = 1.4426950408889634
+_LN2_HI, _LN2_LO = 6.93145751953125e-1, 1.42860682030941723212e-6
+
+
+@numba.njit(cache=True, inline="always")
+def tanh(x: float) -> float:  # pragma: no cover - compiled
+    r"""The hyperbolic tangent, within 2 ulp of the exact value, in straight-line arithmetic that LLVM
+    vectorises (libm's and numpy's tanh are calls it cannot; tested against ``math.tanh``).
+
+    Both of Cephes' forms are computed and one is selected:
+
+    * :math:`|x| < 0.625`: :math:`x + x^3 P(x^2) / Q(x^2)`;
+    * otherwise :math:`\mathrm{sign}(x)\,(E N - D) / (E N + D)` with
+      :math:`e^{2|x|} = E N / D`, :math:`E = 2^k` and :math:`N / D` Cephes' rational
+      :math:`e^r` (:math:`|x|` is capped at 20, beyond which tanh is 1 in double precision).
+    """
+    ax = abs(x)
+    ax = ax if ax < 20.0 else 20.0  # and 20 for NaN, so that k stays a valid shift
+    s = x * x
+    p = (_TP[0] * s + _TP[1]) * s + _TP[2]
+    q = ((s + _TQ[0]) * s + _TQ[1]) * s + _TQ[2]
+    y = 2.0 * ax
+    kf = np.floor(y * _LOG2E + 0.5)
+    r = (y - kf * _LN2_HI) - kf * _LN2_LO
+    rr = r * r
+    px = r * ((_EP[0] * rr + _EP[1]) * rr + _EP[2])
+    qx = ((_EQ[0] * rr + _EQ[1]) * rr + _EQ[2]) * rr + _EQ[3]
+    en = np.float64(np.int64(1) << np.int64(kf)) * (qx + px)  # 2^k N, k <= 58
+    d = qx - px
+    big = ax >= 0.625
+    t = ((en - d) if big else x * q + x * s * p) / ((en + d) if big else q)
+    t = (-t if x < 0.0 else t) if big else t
+    return t if x == x else x  # NaN stays NaN
+
+
+@njit_noalias()
+def _tanh_array(x: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    for i in range(x.shape[0]):
+        out[i] = tanh(x[i])
+
+
+def tanh_array(x: np.ndarray) -> np.ndarray:
+    """:func:`tanh` elementwise over an array (the friction's tanh everywhere in the package)."""
+    x = np.asarray(x, dtype=np.float64)
+    out = np.empty(x.size)
+    _tanh_array(np.ascontiguousarray(x).reshape(-1), out)
+    return out.reshape(x.shape)
+
+
+@njit_noalias()
+def advance(
+    s0: np.ndarray, s1: np.ndarray, s2: np.ndarray, s3: np.ndarray, action: np.ndarray, k: np.ndarray, u_max: float
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """One period of every element (one joint of one episode) of a flattened batch, in place.
+
+    ``s0..s3`` are theta [deg], theta_d [deg/s], w_s, w_c, each ``(n * 3,)``; ``action`` the
+    commanded voltage [V], ``(n * 3,)``; ``k`` :attr:`Discretization.coef` as ``(18, n * 3)``
+    (see :func:`flat_views`; the arrays must not overlap, see :mod:`astsmc_gym._jit`).
+    ETD2RK (see the module's docstring): the exact step with the forcing
+    g = a u - F tanh(theta_d / v_F) held at its start value (the predictor), then the response
+    to its change over the period, taken linear in time between that value and its value at
+    the predicted rate (the corrector). Returns the applied voltage u [V] and the perturbation
+    f at the period's start [deg/s^2], each ``(n * 3,)``.
+    """
+    size = action.shape[0]
+    u_out, f_out = np.empty(size), np.empty(size)
+    for m in range(size):
+        u = min(max(np.float64(action[m]), -u_max), u_max)
+        th, om, ws, wc = s0[m], s1[m], s2[m], s3[m]
+        q0 = k[15, m] * tanh(om * k[14, m])  # -F tanh(theta_d / v_F) at the start
+        g = k[11, m] * u + q0
+        om1 = k[5, m] * th + k[6, m] * om + k[7, m] * ws + k[8, m] * wc + k[1, m] * g
+        th1 = k[0, m] * th + k[1, m] * om + k[2, m] * ws + k[3, m] * wc + k[4, m] * g
+        dq = k[15, m] * tanh(om1 * k[14, m]) - q0  # the friction's change, at the predicted rate
+        s0[m] = th1 + k[16, m] * dq
+        s1[m] = om1 + k[17, m] * dq
+        s2[m] = k[9, m] * ws + k[10, m] * wc
+        s3[m] = k[9, m] * wc - k[10, m] * ws
+        u_out[m] = u
+        f_out[m] = k[12, m] * om + k[13, m] * ws + q0
+    return u_out, f_out
+
+
+def flat_views(state: np.ndarray, d: Discretization) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """The four state rows ``(n * 3,)`` and the coefficients ``(18, n * 3)`` as flat views,
+    what :func:`advance` reads (``state`` must be C-contiguous; ``d.coef`` is).
+    """
+    if not state.flags.c_contiguous:
+        raise ValueError("state must be a C-contiguous (4, n, 3) array")
+    return tuple(state.reshape(4, -1)), d.coef.reshape(len(COEF_NAMES), -1)
 
 
 def step(state: np.ndarray, action: np.ndarray, u_max: float, d: Discretization) -> tuple[np.ndarray, np.ndarray]:
     """Advance a batch by one control period with the (saturated) input held.
 
     Args:
-        state: ``(4, n, 3)``: angle [deg], rate [deg/s], and ``sin, cos(2 pi nu t + phi)`` of
-            the vibration at the period's start; updated in place to the period's end.
+        state: ``(4, n, 3)``, C-contiguous: angle [deg], rate [deg/s], and ``sin, cos(2 pi nu
+            t + phi)`` of the vibration at the period's start; updated in place to the
+            period's end.
         action: commanded voltage [V], ``(n, 3)``, float32 or float64, finite (see
             ``check_action``).
         u_max: saturation [V]; the applied voltage is ``clip(action, -u_max, u_max)``.
@@ -253,71 +347,7 @@ def step(state: np.ndarray, action: np.ndarray, u_max: float, d: Discretization)
         [deg/s^2], both ``(n, 3)``.
 
     """
-    u, f, z0, z1 = predict(state, action, u_max, d)
-    _correct(state, d.corr, z0, z1)
-    return u, f
-
-
-def predict(
-    state: np.ndarray, action: np.ndarray, u_max: float, d: Discretization, arg0: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The first half of :func:`step`: the exact step with the forcing held (ETD2RK's
-    predictor), in place. Returns ``(u, f, z0, z1)``; :func:`correct_element` over every
-    element with ``z0, z1`` completes the step (a caller may fuse that loop with its own).
-    ``arg0`` may pass ``theta_d * inv_width`` when the caller already has it; it is then
-    overwritten by its tanh (the z0 returned), saving an array per period.
-    """
-    if arg0 is None:
-        z0 = np.tanh(state[1] * d.inv_width)  # numpy's SIMD tanh: one algorithm for every element
-    else:
-        z0 = np.tanh(arg0, out=arg0)  # in place: the caller's buffer now holds z0
-    out = _predict(state, action, float(u_max), d.coef, d.corr, z0)
-    return out[0], out[1], z0, np.tanh(out[2], out=out[2])
-
-
-@numba.njit(cache=True, nogil=True)
-def _predict(
-    state: np.ndarray, action: np.ndarray, u_max: float, k: np.ndarray, kc: np.ndarray, z0: np.ndarray
-) -> np.ndarray:  # pragma: no cover - compiled
-    """Exact step with the forcing held at its start value (the ETD2RK predictor); rotates
-    the vibration's phase. Returns ``(3, n, 3)``: u, f and the friction's argument at the
-    predicted rate.
-    """
+    rows, k = flat_views(state, d)
     n = action.shape[0]
-    out = np.empty((3, n, 3))  # u, f, arg in one allocation
-    u_out, f_out, arg = out[0], out[1], out[2]
-    for i in range(n):
-        for j in range(3):
-            c = k[i, j]
-            u = min(max(np.float64(action[i, j]), -u_max), u_max)
-            th, om, ws, wc = state[0, i, j], state[1, i, j], state[2, i, j], state[3, i, j]
-            q0 = kc[i, j, 0] * z0[i, j]
-            g = c[11] * u + q0
-            om1 = c[5] * th + c[6] * om + c[7] * ws + c[8] * wc + c[1] * g
-            state[0, i, j] = c[0] * th + c[1] * om + c[2] * ws + c[3] * wc + c[4] * g
-            state[1, i, j] = om1
-            state[2, i, j] = c[9] * ws + c[10] * wc
-            state[3, i, j] = c[9] * wc - c[10] * ws
-            arg[i, j] = om1 * c[14]
-            u_out[i, j] = u
-            f_out[i, j] = c[12] * om + c[13] * ws + q0
-    return out
-
-
-@numba.njit(cache=True, inline="always")
-def correct_element(
-    state: np.ndarray, kc: np.ndarray, z0: np.ndarray, z1: np.ndarray, i: int, j: int
-) -> None:  # pragma: no cover
-    """ETD2RK's corrector for joint j of episode i: add the response to the friction's change
-    over the period, taken linear in time (compiled; call from numba code).
-    """
-    dq = kc[i, j, 0] * z1[i, j] - kc[i, j, 0] * z0[i, j]
-    state[0, i, j] += kc[i, j, 1] * dq
-    state[1, i, j] += kc[i, j, 2] * dq
-
-
-@numba.njit(cache=True, nogil=True)
-def _correct(state: np.ndarray, kc: np.ndarray, z0: np.ndarray, z1: np.ndarray) -> None:  # pragma: no cover
-    for i in range(z0.shape[0]):
-        for j in range(3):
-            correct_element(state, kc, z0, z1, i, j)
+    u, f = advance(*rows, np.ascontiguousarray(action).reshape(-1), k, float(u_max))
+    return u.reshape(n, 3), f.reshape(n, 3)
