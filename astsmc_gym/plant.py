@@ -232,10 +232,8 @@ class Discretization:
         self.coef[:, rows] = other.coef
 
 
-# Cephes' tanh (|x| < 0.625: x + x^3 P(x^2)/Q(x^2)) and exp (e^r = (Q + rP)/(Q - rP) on
-# |r| <= ln 2 / 2, after x = k ln 2 + r) coefficients (S. L. Moshier, Cephes Math Library)
-_TP = (-9.64399179425052238628e-1, -9.92877231001918586564e1, -1.61468768441708447952e3)
-_TQ = (1.12811678491632931402e2, 2.23548839060100448583e3, 4.84406305325125486048e3)
+# Cephes' exp coefficients: e^r = (Q + rP) / (Q - rP) on |r| <= ln 2 / 2, after
+# x = k ln 2 + r (S. L. Moshier, Cephes Math Library)
 _EP = (1.26177193074810590878e-4, 3.02994407707441961300e-2, 9.99999999999999999910e-1)
 _EQ = (3.00198505138664455042e-6, 2.52448340349684104192e-3, 2.27265548208155028766e-1, 2.00000000000000000009e0)
 _LOG2E = 1.4426950408889634
@@ -244,33 +242,34 @@ _LN2_HI, _LN2_LO = 6.93145751953125e-1, 1.42860682030941723212e-6
 
 @numba.njit(cache=True, inline="always")
 def tanh(x: float) -> float:  # pragma: no cover - compiled
-    r"""The hyperbolic tangent, within 2 ulp of the exact value, in straight-line arithmetic that LLVM
-    vectorises (libm's and numpy's tanh are calls it cannot; tested against ``math.tanh``).
+    r"""The hyperbolic tangent, within 3 ulp of the exact value, in straight-line arithmetic
+    that LLVM vectorises (libm's and numpy's tanh are calls it cannot; tested against
+    ``math.tanh``).
 
-    Both of Cephes' forms are computed and one is selected:
+    With :math:`y = 2|x| = k \ln 2 + r` and Cephes' :math:`e^r - 1 = 2rP/(Q - rP)`,
+    :math:`\mathrm{expm1}(y) = (2^k\,2rP + (2^k - 1)(Q - rP)) / (Q - rP)` carries no
+    cancellation for small :math:`|x|`, and
 
-    * :math:`|x| < 0.625`: :math:`x + x^3 P(x^2) / Q(x^2)`;
-    * otherwise :math:`\mathrm{sign}(x)\,(E N - D) / (E N + D)` with
-      :math:`e^{2|x|} = E N / D`, :math:`E = 2^k` and :math:`N / D` Cephes' rational
-      :math:`e^r` (:math:`|x|` is capped at 20, beyond which tanh is 1 in double precision).
+    .. math:: \tanh|x| = \frac{\mathrm{expm1}(2|x|)}{\mathrm{expm1}(2|x|) + 2}
+
+    takes one division. :math:`|x|` is capped at 20, beyond which tanh is 1 in double
+    precision. The sign is copied from x (so -0 gives -0); NaN gives NaN. The result is the
+    same on every machine (IEEE operations only), where numpy's SIMD tanh may differ in the
+    last bit between CPUs.
     """
     ax = abs(x)
     ax = ax if ax < 20.0 else 20.0  # and 20 for NaN, so that k stays a valid shift
-    s = x * x
-    p = (_TP[0] * s + _TP[1]) * s + _TP[2]
-    q = ((s + _TQ[0]) * s + _TQ[1]) * s + _TQ[2]
     y = 2.0 * ax
     kf = np.floor(y * _LOG2E + 0.5)
     r = (y - kf * _LN2_HI) - kf * _LN2_LO
     rr = r * r
     px = r * ((_EP[0] * rr + _EP[1]) * rr + _EP[2])
     qx = ((_EQ[0] * rr + _EQ[1]) * rr + _EQ[2]) * rr + _EQ[3]
-    en = np.float64(np.int64(1) << np.int64(kf)) * (qx + px)  # 2^k N, k <= 58
+    e2k = np.float64(np.int64(1) << np.int64(kf))  # 2^k, k <= 58
     d = qx - px
-    big = ax >= 0.625
-    t = ((en - d) if big else x * q + x * s * p) / ((en + d) if big else q)
-    t = (-t if x < 0.0 else t) if big else t
-    return t if x == x else x  # NaN stays NaN
+    num = e2k * (px + px) + (e2k - 1.0) * d  # expm1(2|x|) (Q - rP)
+    t = np.copysign(num / (num + (d + d)), x)
+    return t if x == x else x
 
 
 @njit_noalias()
