@@ -34,10 +34,12 @@ Integration over one control period h with the voltage held (zero-order hold):
 
 Against the analytic open-loop response to a constant voltage the error is round-off only.
 
-The per-period update is one compiled loop (numba): one call per step whatever the batch
-size, so a scalar env pays one dispatch and a vector env of thousands of episodes one pass
-over memory. It is written without fast-math, so it follows IEEE arithmetic element by
-element and gives the same bits for an episode whatever batch it sits in.
+The per-period update, :func:`advance`, is one compiled loop (numba) over the joints of a
+flattened batch: one call per step whatever the batch size, so a scalar env pays one dispatch
+and a vector env of thousands of episodes one pass over memory, on SIMD registers (it is
+compiled with numba's ``noalias`` flag, see :mod:`astsmc_gym._jit`, and computes the friction's
+:func:`tanh` inline). It is written without fast-math, so it follows IEEE arithmetic element
+by element and gives the same bits for an episode whatever batch it sits in, and wherever.
 """
 
 from __future__ import annotations

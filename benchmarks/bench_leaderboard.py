@@ -1,7 +1,8 @@
 """Wall time of the default leaderboard against its target of 60 s on the project's machine.
 
-The default leaderboard is every built-in policy (5 fixed policies and the zero floor) on the
-four shipped suites: 202 episodes each of 10 s at 1 kHz, about 12 million env-steps. Prints
+The default leaderboard is every built-in policy (the fixed policies, the zero floor and the
+shipped models) on the four shipped suites: 202 episodes each of 10 s at 1 kHz, about 18
+million env-steps. Prints
 the wall time, env-steps/s, and the ratio wall time / 60 s (target <= 1.0).
 
 Run: ``python benchmarks/bench_leaderboard.py``.
