@@ -71,7 +71,7 @@ def njit_noalias(*, cache: bool = True, **options: Any) -> Callable[[Callable[..
     opts = {"nogil": True, "error_model": "numpy", **options}
 
     def wrap(func: Callable[..., Any]) -> Any:
-        if not NOALIAS:  # pragma: no cover
+        if not NOALIAS:
             return numba.njit(cache=cache, **opts)(func)
         disp = _NoAliasDispatcher(py_func=func, locals={}, targetoptions={"nopython": True, **opts})
         if cache:

@@ -126,3 +126,18 @@ def test_unpickled_vector_env_continues_identically_through_autoresets():
             np.testing.assert_array_equal(x, y)
         np.testing.assert_array_equal(r1[4]["time"], r2[4]["time"])
     assert twin.unwrapped._batch.origin.base is twin.unwrapped._batch._meta
+
+
+def test_without_numbas_internals_the_kernels_fall_back_to_a_plain_compile(monkeypatch):
+    """A numba without the internals njit_noalias relies on gets numba.njit: same results."""
+    monkeypatch.setattr(_jit, "NOALIAS", False)
+    fallback = _jit.njit_noalias(cache=False)(plant.advance.py_func)
+    assert type(fallback) is type(numba.njit(lambda: 0))  # a plain CPU dispatcher
+    state, disc, action = random_batch(5)
+    s1, s2 = state.copy(), state.copy()
+    (r1, k), (r2, _) = plant.flat_views(s1, disc), plant.flat_views(s2, disc)
+    for a, b in zip(
+        fallback(*r1, action.reshape(-1), k, 10.0), plant.advance(*r2, action.reshape(-1), k, 10.0), strict=True
+    ):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(s1, s2)
