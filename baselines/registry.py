@@ -88,8 +88,9 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     files = read_manifest(manifest)
     members = [_load_member(p) for p in files]
     _, first, per_joint = members[0]
+    theirs = {**first._asdict(), "per_joint": per_joint}
     for p, (_, settings, joint) in zip(files, members, strict=True):
-        mine, theirs = {**settings._asdict(), "per_joint": joint}, {**first._asdict(), "per_joint": per_joint}
+        mine = {**settings._asdict(), "per_joint": joint}
         differ = [f"{k}: {mine[k]!r} vs {theirs[k]!r}" for k in mine if mine[k] != theirs[k]]
         if differ:
             msg = f"ensemble {str(manifest)!r}: member {str(p)!r} has other residual settings than the first"

@@ -30,7 +30,7 @@ import yaml
 
 from astsmc_gym import RESIDUAL_ENV_ID
 from astsmc_gym.params import DT
-from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, check_training_seeds, load_suite
+from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, Suite, check_training_seeds, load_suite
 from eval.io import write_atomic
 
 __all__ = ["check_out_folder", "load_hyperparams", "main", "saved_args", "train"]
@@ -102,10 +102,17 @@ def load_hyperparams(algo: str, config: str | Path | None = None, env_id: str = 
         if key in params:
             schedule(key, params[key])
     try:
-        load_suite(VALIDATION_SUITE).head(int(params.get("eval_episodes", 16)))
+        validation_episodes(params)
     except (TypeError, ValueError) as e:
         raise ValueError(f"eval_episodes: {e}") from None
     return params
+
+
+def validation_episodes(params: dict[str, Any]) -> Suite:
+    """The validation episodes a run scores its checkpoints on: the first ``eval_episodes``
+    (16 by default) of the validation suite.
+    """
+    return load_suite(VALIDATION_SUITE).head(int(params.get("eval_episodes", 16)))
 
 
 def _sb3_arguments(algo: str) -> list[str]:
@@ -210,7 +217,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
         zero_last_layer(model, params.get("initial_std"))
     if hasattr(model, "warmup_std"):
         model.warmup_std = float(params.get("warmup_std", 0.1))
-    suite = load_suite(VALIDATION_SUITE).head(int(params.get("eval_episodes", 16)))
+    suite = validation_episodes(params)
     callbacks = CallbackList(
         [
             CheckpointCallback(

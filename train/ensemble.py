@@ -26,13 +26,23 @@ from eval.ensemble import MANIFEST, write_manifest
 from eval.io import write_atomic
 from train.cli import check_out_folder, load_hyperparams
 
-__all__ = ["member_command", "train_ensemble"]
+__all__ = ["member_command", "member_dir", "train_ensemble"]
+
+
+def member_dir(out: str | Path, seed: int) -> Path:
+    """The run folder of the member of seed ``seed`` in the ensemble folder ``out``."""
+    return Path(out) / f"seed_{seed}"
+
+
+def _member_log(out: Path, seed: int) -> Path:
+    """Where the member of seed ``seed`` writes its output."""
+    return out / f"seed_{seed}.log"
 
 
 def member_command(args: argparse.Namespace, seed: int, threads: int, resume: bool) -> list[str]:
     """The command line of the member of seed ``seed`` (``python -m train ...``)."""
     cmd = [sys.executable, "-m", "train", "--algo", args.algo, "--seed", str(seed)]
-    cmd += ["--out", str(Path(args.out) / f"seed_{seed}"), "--threads", str(threads), "--no-progress"]
+    cmd += ["--out", str(member_dir(args.out, seed)), "--threads", str(threads), "--no-progress"]
     if args.timesteps is not None:
         cmd += ["--timesteps", str(args.timesteps)]
     if args.config:
@@ -69,7 +79,7 @@ def train_ensemble(args: argparse.Namespace, command: str) -> Path:
     total = int(args.timesteps if args.timesteps is not None else params["n_timesteps"])
     out = Path(args.out)
     check_out_folder(out, args.resume)
-    runs = {s: out / f"seed_{s}" for s in seeds}
+    runs = {s: member_dir(out, s) for s in seeds}
     if args.resume and not any((r / "config.yml").is_file() for r in runs.values()):
         raise ValueError(f"--resume: {str(out)!r} holds no ensemble to resume (no seed_S/config.yml)")
     jobs = max(1, min(args.jobs or os.cpu_count() or 1, len(seeds)))
@@ -87,7 +97,7 @@ def train_ensemble(args: argparse.Namespace, command: str) -> Path:
             while todo and len(running) < jobs:
                 s = todo.pop(0)
                 cmd = member_command(args, s, threads, resume=(runs[s] / "config.yml").is_file())
-                with open(out / f"seed_{s}.log", "ab") as log:
+                with open(_member_log(out, s), "ab") as log:
                     running[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
             time.sleep(0.5)
             for s, proc in list(running.items()):
@@ -104,11 +114,11 @@ def train_ensemble(args: argparse.Namespace, command: str) -> Path:
             proc.wait()
         bar.close()
     if failed:
-        logs = ", ".join(str(out / f"seed_{s}.log") for s in failed)
+        logs = ", ".join(str(_member_log(out, s)) for s in failed)
         raise ValueError(f"members of seeds {failed} failed; see {logs} (rerun with --resume to continue them)")
     manifest = write_manifest(out / MANIFEST, [runs[s] / "best_model.zip" for s in seeds], seeds=seeds, command=command)
     for s in seeds:
-        lines = (out / f"seed_{s}.log").read_text().strip().splitlines()
+        lines = _member_log(out, s).read_text().strip().splitlines()
         print(f"seed {s}: {lines[-1] if lines else 'done'}")
     print(f"ensemble of {len(seeds)} members: {manifest}")
     return manifest
