@@ -54,7 +54,9 @@ if ENV_ID not in registry:
 if RESIDUAL_ENV_ID not in registry:
     register(
         id=RESIDUAL_ENV_ID,
-        entry_point="astsmc_gym.residual_env:ThreeDofArmResidualEnv",
-        vector_entry_point="astsmc_gym.residual_env:ThreeDofArmResidualVectorEnv",
+        # the paper's ASTSMC underneath, injected from the baselines package (this one holds
+        # no controller): gymnasium imports it only when the env is made
+        entry_point="astsmc_baselines.residual:make_residual_env",
+        vector_entry_point="astsmc_baselines.residual:make_residual_vector_env",
         max_episode_steps=RESIDUAL_MAX_EPISODE_STEPS,
     )

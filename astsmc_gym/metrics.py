@@ -23,14 +23,18 @@ better than tracking badly; :func:`hold_after` does this.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 __all__ = [
+    "Paired",
     "ci95",
     "cvar",
     "effort_rms",
     "hold_after",
     "iae",
+    "paired",
     "rms",
     "rms_score",
     "squared_error_since_jump",
@@ -96,6 +100,29 @@ def ci95(values: np.ndarray) -> float:
     from scipy.stats import t
 
     return float(t.ppf(0.975, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size))
+
+
+class Paired(NamedTuple):
+    """A paired comparison of two policies over the same episodes: d = b - a per episode."""
+
+    mean: float  #: mean of d (negative: b is better) [the values' unit]
+    ci95: float  #: half-width of its 95 % interval (Student t on the paired differences)
+    wins: int  #: episodes where b is strictly better (d < 0)
+    n: int  #: episodes
+
+
+def paired(a: np.ndarray, b: np.ndarray) -> Paired:
+    """Paired difference of per-episode scores ``b - a``, each shape ``(E,)`` over the same
+    episodes (same seeds), with its 95 % interval and the count of episodes ``b`` wins.
+
+    Raises:
+        ValueError: when the shapes differ or there are no episodes.
+    """
+    x, y = np.asarray(a, dtype=np.float64).ravel(), np.asarray(b, dtype=np.float64).ravel()
+    if x.shape != y.shape or x.size == 0:
+        raise ValueError(f"paired: expected two equal, non-empty sets of episodes, got {x.size} and {y.size}")
+    d = y - x
+    return Paired(float(d.mean()), ci95(d), int((d < 0).sum()), int(d.size))
 
 
 def cvar(values: np.ndarray, fraction: float = 0.1) -> float:

@@ -5,7 +5,7 @@ Each joint obeys
 .. math:: \ddot\theta_i = a_i u_i + b_i \dot\theta_i + c_i \theta_i + f_i(t)
 
 with :math:`\theta` in deg, :math:`u` in V and :math:`f` in deg/s^2. The printed line
-"c_1 = -0.008, b_2 = -0.0001, b_3 = -0.01" is a typo for c_1, c_2, c_3 (see NOTES.md).
+"c_1 = -0.008, b_2 = -0.0001, b_3 = -0.01" is a typo for c_1, c_2, c_3 (docs/paper-notes.md).
 """
 
 from __future__ import annotations

@@ -58,26 +58,28 @@ mean over the joints is the reward (what a per-joint policy learns from, :mod:`a
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
 from astsmc_gym.core import REWARD_SCALE_DEG, ArmBatch, StepResult
 from astsmc_gym.params import B_NOMINAL, N_JOINTS, U_MAX, A, C
-from baselines.base import BatchedPolicy, Observation, split_observation
-from baselines.smc import ASTSMC
+from astsmc_gym.policy import BatchedPolicy, Observation, split_observation
 
 __all__ = [
     "DECISION_PERIOD",
     "OBSERVER_OBS_SIZE",
     "RESIDUAL_LIMIT",
     "RESIDUAL_OBS_SIZE",
+    "BaseController",
+    "BaseFactory",
     "ObserverMemory",
     "ResidualAgentPolicy",
     "ResidualBatch",
     "base_command",
-    "base_controller",
     "default_residual_limit",
+    "make_base",
     "observer_features",
     "observer_period",
     "observer_restart",
@@ -107,14 +109,48 @@ def shape_action(a: np.ndarray, power: float) -> np.ndarray:
     return a if power == 1.0 else np.sign(a) * np.abs(a) ** power
 
 
-def base_controller(dt: float, kappa: float | None = None) -> ASTSMC:
-    """The ASTSMC inside the residual env: Table 1's gains, with the adaptation gain ``kappa``
-    replaced when one is given (``db_hat/dt = -kappa theta_d s``, theta_d and s in deg/s).
+class BaseController(Protocol):
+    """What the residual machinery uses of the controller underneath (the paper's ASTSMC when
+    the env comes from ``gymnasium.make("ThreeDofArmResidual-v0")``): the state is
+    ``(z [deg/s^2], b_hat [1/s])``, two arrays ``(n, 3)``, and ``slope`` the surface slope
+    [1/s] of s = e_d + slope e, shape ``(3,)``; entries 18-26 of the agent's observation are
+    s, z and b_hat.
     """
-    return ASTSMC(dt=dt) if kappa is None else ASTSMC(dt=dt, kappa=kappa)
+
+    slope: np.ndarray
+
+    def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
+        """(z, b_hat) for ``n`` fresh episodes."""
+        ...
+
+    def control(self, obs: Observation, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """One control period: the unsaturated command [V] ``(n, 3)`` and the next state."""
+        ...
 
 
-def base_command(controller: ASTSMC | None, obs: Observation, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, Any]:
+#: builds the controller underneath from the control period [s] and an adaptation gain
+#: (None: the controller's own default); see :class:`BaseController`
+BaseFactory = Callable[[float, "float | None"], BaseController]
+
+
+def make_base(base_factory: BaseFactory | None, dt: float, kappa: float | None) -> BaseController:
+    """The controller underneath, from the injected factory.
+
+    Raises:
+        ValueError: when no factory is given (``astsmc_gym`` ships no controller; the
+            registered ``ThreeDofArmResidual-v0`` injects the paper's ASTSMC).
+    """
+    if base_factory is None:
+        raise ValueError(
+            "base_factory: expected a callable (dt, kappa) -> controller, got None; "
+            'gymnasium.make("ThreeDofArmResidual-v0") supplies the paper\'s ASTSMC (astsmc_baselines.residual)'
+        )
+    return base_factory(dt, kappa)
+
+
+def base_command(
+    controller: BaseController | None, obs: Observation, state: tuple[np.ndarray, ...]
+) -> tuple[np.ndarray, Any]:
     """ASTSMC's command for one period [V], rounded to float32 as a policy of the base env
     sends it, and its next state; zeros (and the state unchanged) without a controller.
 
@@ -205,6 +241,9 @@ class ResidualBatch:
         residual_power: exponent of the map from action to residual (module docstring).
         observer: add the error's integral and the disturbance estimate (entries 33-38).
         error_l1_weight: weight w of the reward's optional L1 term (module docstring).
+        base_factory: builds the controller underneath (:class:`BaseController`), called
+            with ``(dt, base_kappa)``; required even with ``base=False``, whose features
+            still use its slope and initial state.
     """
 
     def __init__(
@@ -221,6 +260,7 @@ class ResidualBatch:
         residual_power: float = 1.0,
         observer: bool = False,
         error_l1_weight: float = 0.0,
+        base_factory: BaseFactory | None = None,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
         self.error_l1_weight = float(error_l1_weight)
@@ -228,11 +268,11 @@ class ResidualBatch:
         self.power = float(residual_power)
         self.n, self.dt, self.u_max = n, self.arm.dt, self.arm.u_max
         self.period, self.limit_v, self.rate_penalty = decision_period, residual_limit, rate_penalty
-        self._astsmc = base_controller(dt, base_kappa)  # its slope and initial state serve even when it is off
-        self.controller = self._astsmc if base else None
-        self._slope = self._astsmc.slope
+        self._base = make_base(base_factory, dt, base_kappa)  # its slope and initial state serve even when off
+        self.controller = self._base if base else None
+        self._slope = self._base.slope
         self._obs = np.zeros((n, 15), dtype=np.float32)
-        self._state = self._astsmc.initial_state(n)
+        self._state = self._base.initial_state(n)
         self._u_prev = np.zeros((n, N_JOINTS))
         self._a_prev = np.zeros((n, N_JOINTS))
         #: also put each joint's share of the reward in ``extra["joint_reward"]`` (n, 3)
@@ -288,7 +328,7 @@ class ResidualBatch:
             raise ValueError(f"decision_period: {self.period} periods must divide the episode's {limits[0]} periods")
         obs, f = self.arm.load(rows, episodes, noise_seeds, limits)
         self._obs[rows] = obs
-        fresh_z, fresh_b = self._astsmc.initial_state(len(rows))
+        fresh_z, fresh_b = self._base.initial_state(len(rows))
         self._state[0][rows], self._state[1][rows] = fresh_z, fresh_b
         self._u_prev[rows] = 0.0
         self._a_prev[rows] = 0.0
@@ -364,7 +404,8 @@ class ResidualAgentPolicy(BatchedPolicy):
     every ``decision_period`` periods of each episode, holds the agent's action in between,
     and adds the residual ``residual_limit * sign(a) |a|^residual_power`` volts: on the base
     env it acts exactly as the agent did in ``ThreeDofArmResidual-v0``. ``agent`` is anything
-    with SB3's ``predict`` (a trained model).
+    with SB3's ``predict`` (a trained model); ``base_factory`` builds the controller underneath,
+    as for :class:`ResidualBatch`.
     """
 
     name = "residual"
@@ -379,18 +420,20 @@ class ResidualAgentPolicy(BatchedPolicy):
         base_kappa: float | None = None,
         residual_power: float = 1.0,
         observer: bool = False,
+        base_factory: BaseFactory | None = None,
     ) -> None:
         super().__init__(dt=dt)
         self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
         self.power, self.observer = float(residual_power), bool(observer)
-        self._astsmc = base_controller(dt, base_kappa)
-        self.controller = self._astsmc if base else None
-        self._slope = self._astsmc.slope
+        self._base = make_base(base_factory, dt, base_kappa)
+        self.controller = self._base if base else None
+        self._slope = self._base.slope
 
     @classmethod
-    def from_settings(cls, agent: Any, settings: Any, dt: float) -> ResidualAgentPolicy:
+    def from_settings(cls, agent: Any, settings: Any, dt: float, base_factory: BaseFactory) -> ResidualAgentPolicy:
         """The policy of an agent trained on a residual env with ``settings`` (its
-        :class:`~astsmc_gym.residual_env.ResidualSettings`).
+        :class:`~astsmc_gym.residual_env.ResidualSettings`) over the controller ``base_factory``
+        builds.
         """
         return cls(
             agent,
@@ -401,13 +444,14 @@ class ResidualAgentPolicy(BatchedPolicy):
             base_kappa=settings.base_kappa,
             residual_power=settings.residual_power,
             observer=settings.observer,
+            base_factory=base_factory,
         )
 
     def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
         """ASTSMC's (z, b_hat), the last command, the held action and the period counter,
         then the :class:`ObserverMemory` with ``observer``.
         """
-        z, b_hat = self._astsmc.initial_state(n)
+        z, b_hat = self._base.initial_state(n)
         own = (z, b_hat, np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)))
         return own + (tuple(ObserverMemory.zeros(n)) if self.observer else ())
 

@@ -6,17 +6,21 @@ decision period. ``gymnasium.make("ThreeDofArmResidual-v0")`` gives the scalar e
 Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise``) and:
 
 * ``decision_period``: control periods per decision (default 10);
-* ``residual_limit``: volts of a full-scale action (default 3 V, see the README);
+* ``residual_limit``: volts of a full-scale action (default 3 V, see docs/residual-rl.md);
 * ``base``: True runs ASTSMC inside; False switches it off (pure RL, ``residual_limit``
   then defaults to ``u_max``);
 * ``rate_penalty``: weight of the penalty on the action's change per decision (default 0);
 * ``base_kappa``: the adaptation gain kappa of the ASTSMC inside (default None: Table 1's 2;
-  see the README for why a residual needs a slower adaptation);
+  see docs/residual-rl.md for why a residual needs a slower adaptation);
 * ``residual_power``: exponent p >= 1 of the residual r = residual_limit sign(a) |a|^p
   (default 1: linear);
 * ``observer``: True adds the error's leaky integral and a disturbance estimate to the
   observation (39 entries instead of 33; default False);
-* ``error_l1_weight``: weight w >= 0 of the reward's L1 term -w mean |e| / 10 deg (default 0).
+* ``error_l1_weight``: weight w >= 0 of the reward's L1 term -w mean |e| / 10 deg (default 0);
+* ``base_factory``: builds the controller underneath (:class:`~astsmc_gym.residual.BaseController`),
+  called with ``(dt, base_kappa)``. This package holds no controller: the registered
+  ``ThreeDofArmResidual-v0`` injects the paper's ASTSMC through its entry point in
+  :mod:`astsmc_baselines.residual`; the classes here need the argument.
 
 Action: ``Box(-1, 1, (3,), float32)``; beyond the bounds it is clipped. A zero action
 reproduces ASTSMC exactly.
@@ -39,8 +43,10 @@ from astsmc_gym.residual import (
     FEATURE_CLIP,
     OBSERVER_OBS_SIZE,
     RESIDUAL_OBS_SIZE,
+    BaseFactory,
     ResidualBatch,
     default_residual_limit,
+    make_base,
 )
 from astsmc_gym.scenarios import Scenario
 from astsmc_gym.vector_env import ThreeDofArmVectorEnv
@@ -122,6 +128,11 @@ class _ResidualMixin:
     u_max: float
     obs_noise: tuple[float, float]
     residual_settings: ResidualSettings
+    base_factory: BaseFactory
+
+    def _set_base(self, base_factory: BaseFactory | None) -> None:
+        make_base(base_factory, 1e-3, None)  # fails here, before the base env is built, without a factory
+        self.base_factory = base_factory  # type: ignore[assignment]
 
     def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
         return (
@@ -130,7 +141,8 @@ class _ResidualMixin:
         )
 
     def _make_batch(self, n: int) -> ResidualBatch:
-        return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, **self.residual_settings._asdict())
+        settings = self.residual_settings._asdict()
+        return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, base_factory=self.base_factory, **settings)
 
 
 class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
@@ -153,8 +165,10 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         residual_power: float = 1.0,
         observer: bool = False,
         error_l1_weight: float = 0.0,
+        base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())
+        self._set_base(base_factory)
         super().__init__(scenario=scenario, dt=dt, u_max=u_max, obs_noise=obs_noise, render_mode=render_mode)
 
 
@@ -180,8 +194,10 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         residual_power: float = 1.0,
         observer: bool = False,
         error_l1_weight: float = 0.0,
+        base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())
+        self._set_base(base_factory)
         super().__init__(
             num_envs=num_envs,
             scenario=scenario,

@@ -1,7 +1,7 @@
 r"""Classical reference policies beside the paper's controllers: a saturated PID, a conventional
 boundary-layer sliding-mode controller, and the zero-voltage floor.
 
-All three are :class:`~baselines.base.BatchedPolicy` subclasses, batched over ``(n, 3)``
+All three are :class:`~astsmc_gym.policy.BatchedPolicy` subclasses, batched over ``(n, 3)``
 (episodes by joints), in the units of the env: deg, s, V. Per joint, e = theta_ref - theta
 [deg] and e_d = theta_ref_d - theta_d [deg/s].
 
@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from astsmc_gym.params import B_NOMINAL, B_PERTURBED, DT, N_JOINTS, U_MAX, A, C
-from baselines.base import BatchedPolicy, Observation, check_gain
+from astsmc_gym.policy import BatchedPolicy, Observation, check_gain
 
 __all__ = [
     "PID",

@@ -1,7 +1,7 @@
 r"""The paper's super-twisting controllers, STSMC (eqs. 2-8) and ASTSMC (eqs. 21-33).
 
 Per joint, with e = theta_ref - theta [deg] and e_d = theta_ref_d - theta_d [deg/s]
-(NOTES.md states these as they must be implemented):
+(docs/paper-notes.md states these as they are implemented):
 
 .. math::
 
@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from astsmc_gym.params import B_NOMINAL, DT, A, C
-from baselines.base import BatchedPolicy, Observation, check_gain
+from astsmc_gym.policy import BatchedPolicy, Observation, check_gain
 
 __all__ = ["ASTSMC", "DISCRETIZATIONS", "KAPPA_RAD", "STSMC", "SuperTwistingSMC"]
 
@@ -49,7 +49,7 @@ ASTSMC_GAINS = {"n": 2.0, "mu": (25.0, 150.0, 350.0), "eta": (25.0, 100.0, 100.0
 #: Table 1's kappa = 2 with theta_d and s in rad/s, expressed for them in deg/s:
 #: 2 (pi/180)^2 = 6.0923e-4 [1/deg^2], rounded to 6.09e-4 as the shipped residual was trained.
 #: The adaptation is then 3283 times slower than Table 1's in degree units (the base a
-#: residual composes with; see eval.residual_probe).
+#: residual composes with; see astsmc_eval.analysis.residual_probe).
 KAPPA_RAD = 6.09e-4
 
 

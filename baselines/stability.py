@@ -1,7 +1,7 @@
 r"""Super-twisting stability analysis of the paper (Remarks 2 and 3, eqs. 12-20), as code.
 
 Per joint, with the STSMC gains ``k`` (the :math:`|s|^{1/2}` gain) and ``h`` (the integral gain), the closed
-loop on the sliding variable is the super-twisting algorithm (NOTES.md, "Super-twisting SMC")::
+loop on the sliding variable is the super-twisting algorithm (docs/paper-notes.md, "Super-twisting SMC")::
 
     ds/dt = -k |s|^(1/2) sign(s) + v + rho        v(0) = z0
     dv/dt = -h sign(s)
@@ -19,9 +19,10 @@ Its derivative is (eqs. 12-17)
     dV/dt <= -(k / (2 |s|^(1/2))) zeta^T Q~ zeta,                                  (eq. 16)
     Q~ = [[2 h + k^2 - (4 h / k + k) delta, -k + delta / 2], [-k + delta / 2, 1]].  (eq. 17)
 
-The gains are "stable" (Remark 2) when ``Q~`` is positive definite; NOTES.md says the printed condition (18) on
-``h`` is garbled, so :func:`is_stable` checks the eigenvalues of ``Q~`` and :func:`min_h_for_stability` gives the
-exact threshold on ``h``. :func:`convergence_time_bound` is the (valid) Moreno-Osorio finite-time bound;
+The gains are "stable" (Remark 2) when ``Q~`` is positive definite; docs/paper-notes.md says the printed
+condition (18) on ``h`` is garbled, so :func:`is_stable` checks the eigenvalues of ``Q~`` and
+:func:`min_h_for_stability` gives the exact threshold on ``h``. :func:`convergence_time_bound` is the
+(valid) Moreno-Osorio finite-time bound;
 :func:`convergence_time_paper` is the expression printed in eq. (19)-(20), kept for comparison only.
 
 What ``delta`` means, and units
@@ -57,7 +58,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from baselines.smc import ASTSMC_GAINS, STSMC_GAINS
+from astsmc_baselines.smc import ASTSMC_GAINS, STSMC_GAINS
 
 __all__ = [
     "ASTSMC_ETA",

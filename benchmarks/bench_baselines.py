@@ -23,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 
 import astsmc_gym  # noqa: F401  (registers ThreeDofArm-v0)
-from baselines.smc import ASTSMC
+from astsmc_baselines.smc import ASTSMC
 
 TARGET = 2e6  #: env-steps/s of ASTSMC + env at N = 1000
 

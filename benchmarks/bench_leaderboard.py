@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from astsmc_eval import leaderboard
 from astsmc_gym.suites import SUITES
-from eval import leaderboard
 
 TARGET_S = 60.0
 
@@ -22,7 +22,7 @@ TARGET_S = 60.0
 def main() -> None:
     """Run the default leaderboard once and print its speed."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--policies", nargs="+", default=leaderboard.DEFAULT_POLICIES)
+    p.add_argument("--policies", nargs="+", default=leaderboard.default_policies())
     args = p.parse_args()
     t0 = time.perf_counter()
     rows = leaderboard.run(args.policies, list(SUITES), show_progress=False)

@@ -28,7 +28,7 @@ The manifest is plain YAML beside the members' folders::
     seeds: [0, 1]       # optional, informative
     command: astsmc-train --algo sac --seeds 0 1 --out runs/residual-sac
 
-Each member is a run's zip with its ``config.yml`` beside it, as :func:`baselines.registry.load_residual_agent`
+Each member is a run's zip with its ``config.yml`` beside it, as :func:`astsmc_eval.policies.load_residual_agent`
 reads any residual model; all members must share their residual settings.
 """
 
@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from eval.io import write_atomic
+from astsmc_eval.io import write_atomic
 
 __all__ = ["MANIFEST", "MeanAgent", "StackedActors", "manifest_path", "read_manifest", "write_manifest"]
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["write_atomic", "write_json_atomic", "write_with"]
+__all__ = ["check_out_dir", "read_block", "replace_block", "write_atomic", "write_json_atomic", "write_with"]
 
 
 def write_with(path: str | Path, writer: Callable[[str], None]) -> Path:
@@ -47,3 +47,43 @@ def write_atomic(path: str | Path, text: str) -> Path:
 def write_json_atomic(path: str | Path, data: Any) -> Path:
     """Write ``data`` as indented JSON to ``path`` atomically."""
     return write_atomic(path, json.dumps(data, indent=2) + "\n")
+
+
+def replace_block(path: str | Path, start: str, end: str, block: str) -> Path:
+    """Rewrite ``path`` with the text from marker ``start`` to marker ``end`` (both kept)
+    replaced by ``block`` (which must begin with ``start`` and end with ``end``), atomically.
+
+    Raises:
+        ValueError: when ``path`` lacks either marker.
+    """
+    p = Path(path)
+    text = p.read_text()
+    if start not in text or end not in text:
+        raise ValueError(f"{str(p)!r}: no {start} ... {end} block to update")
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    return write_atomic(p, head + block + tail)
+
+
+def read_block(path: str | Path, start: str, end: str) -> str:
+    """The text of ``path`` from marker ``start`` through marker ``end``."""
+    text = Path(path).read_text()
+    i = text.index(start)
+    return text[i : text.index(end, i) + len(end)]
+
+
+def check_out_dir(path: str | Path) -> Path:
+    """Check, before any work and without writing anything, that the output folder ``path``
+    is a folder that exists and is writable, or can be created.
+
+    Raises:
+        ValueError: naming ``path`` when it is a file, lies under a file, or is not writable.
+    """
+    p = Path(path)
+    existing = next(q for q in (p, *p.absolute().parents) if q.exists())
+    if not existing.is_dir():
+        what = "is a file" if existing == p else f"lies under the file {str(existing)!r}"
+        raise ValueError(f"--out: {str(p)!r} {what}; expected a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ValueError(f"--out: {str(p)!r} is not writable ({str(existing)!r} refuses new files)")
+    return p

@@ -1,7 +1,7 @@
 """The leaderboard: every policy on every test suite, ranked by the shared RMS metric.
 
 Run: ``astsmc-leaderboard [--policies P ...] [--suites S ...] [--episodes N] [--out DIR]``
-(or ``python -m eval.leaderboard``). With no arguments: every built-in policy (and the
+(or ``python -m astsmc_eval.leaderboard``). With no arguments: every built-in policy (and the
 shipped residual model, when there is one) on every shipped suite. All episodes of a suite run
 at once on the native vector env. Writes, atomically, ``DIR/leaderboard.md``,
 ``DIR/leaderboard.csv``, ``DIR/leaderboard.json`` (a list of rows) and ``DIR/leaderboard.png``
@@ -17,7 +17,6 @@ references), ``wall_time_s``.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import math
@@ -30,16 +29,29 @@ from typing import Any
 
 import numpy as np
 
+from astsmc_eval.cli import Parser
+from astsmc_eval.cli import run as cli_run
+from astsmc_eval.io import check_out_dir, read_block, replace_block, write_atomic, write_json_atomic, write_with
+from astsmc_eval.models import RL_EXTRA_HINT, rl_available, set_torch_threads
+from astsmc_eval.policies import BUILTIN, make_policy, needs_rl, policy_label, shipped_models
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.params import DT
 from astsmc_gym.suites import SUITES, Suite, get_suite
-from baselines.registry import BUILTIN, make_policy, policy_label, shipped_models
-from eval.io import write_atomic, write_json_atomic, write_with
 
-__all__ = ["DEFAULT_POLICIES", "evaluate", "main", "rank", "to_markdown"]
+__all__ = [
+    "HEADLINE_END",
+    "HEADLINE_START",
+    "default_policies",
+    "evaluate",
+    "headline_block",
+    "main",
+    "rank",
+    "to_markdown",
+]
 
-DEFAULT_POLICIES = [*BUILTIN, *shipped_models()]
+#: the README's generated headline table sits between these markers (``--readme``)
+HEADLINE_START, HEADLINE_END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -->"
 COLUMNS = (
     "policy",
     "suite",
@@ -140,6 +152,31 @@ def to_markdown(rows: list[dict[str, Any]], command: str) -> str:
     return "\n".join(out)
 
 
+def headline_block(rows: list[dict[str, Any]]) -> str:
+    """The README's headline table, between :data:`HEADLINE_START` and :data:`HEADLINE_END`:
+    the mean RMS [deg] of each policy (rows) on each suite (columns, the suites of most
+    episodes first), with its 95 % interval where a suite has several episodes; the policies
+    in the order of the first column's ranking.
+    """
+    episodes = {r["suite"]: r["episodes"] for r in rows}
+    suites = sorted(episodes, key=lambda s: -episodes[s])  # stable: ties keep the run's order
+    cell = {(r["policy"], r["suite"]): r for r in rows}
+    order = list(dict.fromkeys([r["policy"] for r in rows if r["suite"] == suites[0]] + [r["policy"] for r in rows]))
+    lines = [
+        HEADLINE_START,
+        "| policy | " + " | ".join(f"{s} [deg]" for s in suites) + " |",
+        "|---|" + "---|" * len(suites),
+    ]
+    for p in order:
+        cells = []
+        for s in suites:
+            r = cell.get((p, s))
+            ci = None if r is None else r["rms_ci95_deg"]
+            cells.append("" if r is None else f"{r['rms_mean_deg']:.3f}" + ("" if ci is None else f" ± {ci:.3f}"))
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    return "\n".join([*lines, HEADLINE_END])
+
+
 def to_csv(rows: list[dict[str, Any]]) -> str:
     """The rows as CSV (per-joint RMS in three columns)."""
     buf = io.StringIO()
@@ -232,14 +269,20 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, command: str, root_md: 
         write_atomic(root_md, md + "\n")
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command line; returns the exit status (2 for bad input, with one line on stderr)."""
-    p = argparse.ArgumentParser(description="Rank policies on the seeded test suites by RMS tracking error.")
+def default_policies() -> list[str]:
+    """Every built-in policy, and the shipped models when the ``rl`` extra is installed."""
+    return [*BUILTIN, *(shipped_models() if rl_available() else ())]
+
+
+def parser() -> Parser:
+    """The command line of ``astsmc-leaderboard``."""
+    p = Parser(prog="astsmc-leaderboard", description="Rank policies on the seeded test suites by RMS tracking error.")
     p.add_argument(
         "--policies",
         nargs="+",
-        default=DEFAULT_POLICIES,
-        help=f"built-in names {DEFAULT_POLICIES}, sb3:PATH.zip[:ALGO] or module:attribute",
+        help=f"built-in names {list(BUILTIN)}, shipped models {list(shipped_models())}, sb3:PATH.zip[:ALGO], "
+        "residual:PATH.zip, residual:PATH/ensemble.yml or module:attribute (default: the built-in ones and, "
+        "with the rl extra, the shipped ones)",
     )
     p.add_argument(
         "--suites", "--suite", nargs="+", default=list(SUITES), help=f"suite names {list(SUITES)} or YAML/JSON paths"
@@ -247,20 +290,35 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, help="use only the first N episodes of each suite")
     p.add_argument("--out", default="out/leaderboard", help="output folder (default: out/leaderboard)")
     p.add_argument("--root-md", help="also write this Markdown file (e.g. LEADERBOARD.md)")
+    p.add_argument("--readme", help="also rewrite the headline table between the leaderboard markers of this file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    args = p.parse_args(argv)
-    given = sys.argv[1:] if argv is None else list(argv)
+    return p
+
+
+def _main(args: Any) -> int:
+    given = sys.argv[1:] if args.argv is None else list(args.argv)
     command = " ".join(["astsmc-leaderboard", *([shlex.join(given)] if given else [])])
     t0 = time.perf_counter()
-    try:
-        if args.episodes is not None and args.episodes < 1:
-            raise ValueError(f"--episodes: expected a positive number, got {args.episodes}")
-        rows = run(args.policies, args.suites, args.episodes, show_progress=not args.no_progress)
-    except ValueError as e:
-        print(f"astsmc-leaderboard: error: {e}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
+    if args.episodes is not None and args.episodes < 1:
+        raise ValueError(f"--episodes: expected a positive number, got {args.episodes}")
+    out = check_out_dir(args.out)
+    if args.readme:  # fail before the runs when the file has no block
+        read_block(args.readme, HEADLINE_START, HEADLINE_END)
+    policies = args.policies
+    if policies is None:
+        policies = default_policies()
+        if not rl_available():
+            print(
+                f"astsmc-leaderboard: the shipped models {list(shipped_models())} need the rl extra, not ranked: "
+                f"{RL_EXTRA_HINT}",
+                file=sys.stderr,
+            )
+    if rl_available() and any(needs_rl(p) for p in policies):  # one torch thread: the machine may be shared
+        set_torch_threads(1)
+    rows = run(policies, args.suites, args.episodes, show_progress=not args.no_progress)
     write_outputs(rows, out, command, Path(args.root_md) if args.root_md else None)
+    if args.readme:
+        replace_block(args.readme, HEADLINE_START, HEADLINE_END, headline_block(rows))
     print(to_markdown(rows, command))
     wall = time.perf_counter() - t0
     steps = sum(r["env_steps"] for r in rows)
@@ -268,6 +326,16 @@ def main(argv: list[str] | None = None) -> int:
         f"wrote {out}/leaderboard.{{md,csv,json,png}}; wall time {wall:.1f} s, {steps / wall / 1e6:.2f} M env-steps/s"
     )
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line; returns the exit status (the contract of :mod:`astsmc_eval.cli`)."""
+
+    def body(args: Any) -> int:
+        args.argv = argv
+        return _main(args)
+
+    return cli_run("astsmc-leaderboard", parser(), body, argv)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ in a sandbox all the same.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import zipfile
 from pathlib import Path
@@ -26,9 +27,35 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ALGORITHMS", "load_sb3_policy"]
+__all__ = ["ALGORITHMS", "RL_EXTRA_HINT", "load_sb3_policy", "require_rl", "rl_available", "set_torch_threads"]
 
 ALGORITHMS = ("sac", "td3", "ppo", "a2c", "ddpg")
+#: what to install for the learned policies (a core install has neither SB3 nor torch)
+RL_EXTRA_HINT = "pip install 'astsmc-gym[rl]' (stable-baselines3 and torch, CPU wheel)"
+
+
+def rl_available() -> bool:
+    """Whether stable-baselines3 and torch are installed (the ``rl`` extra)."""
+    try:
+        return all(importlib.util.find_spec(m) is not None for m in ("stable_baselines3", "torch"))
+    except (ImportError, ValueError):  # a broken or half-removed install
+        return False
+
+
+def require_rl(what: str) -> None:
+    """Raise a one-line ``ValueError`` naming ``what`` when the ``rl`` extra is missing."""
+    if not rl_available():
+        raise ValueError(f"{what} needs the rl extra: {RL_EXTRA_HINT}")
+
+
+def set_torch_threads(threads: int = 1) -> None:
+    """Give torch ``threads`` intra-op threads (one per worker): on a shared 2-core machine
+    torch's default of one per core makes small-MLP inference contend and slow down about 10x.
+    """
+    import torch
+
+    if torch.get_num_threads() != threads:
+        torch.set_num_threads(threads)
 
 
 def _algorithm_class(name: str) -> Any:
@@ -73,6 +100,7 @@ def load_sb3_policy(path: str | Path, algo: str | None = None) -> Any:
     """
     p = Path(path)
     where = f"model file {str(p)!r}"
+    require_rl(where)
     if not p.is_file():
         raise ValueError(f"{where}: no such file")
     stat = p.stat()

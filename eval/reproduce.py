@@ -10,22 +10,22 @@ state) beside the paper's, and writes into ``--out``:
   ``control_nominal.png``, ``control_perturbed.png`` (Figs. 4-5 and 7-8) and
   ``bhat_perturbed.png`` (Fig. 9).
 
-Run: ``astsmc-reproduce --out DIR`` or ``python -m eval.reproduce --out DIR``.
+Run: ``astsmc-reproduce --out DIR`` or ``python -m astsmc_eval.reproduce --out DIR``.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 from typing import Any
 
+from astsmc_baselines.smc import ASTSMC, STSMC
+from astsmc_eval.cli import Parser, run
+from astsmc_eval.io import check_out_dir, read_block, replace_block, write_json_atomic, write_with
+from astsmc_eval.paper_results import PAPER_RMS_DEG
 from astsmc_gym.evaluation import Rollout, rollout
 from astsmc_gym.params import DT, U_MAX
 from astsmc_gym.scenarios import get_scenario
-from baselines.smc import ASTSMC, STSMC
-from eval.io import write_atomic, write_json_atomic, write_with
-from eval.paper_results import PAPER_RMS_DEG
 
 __all__ = ["CASES", "CONTROLLERS", "main", "reproduce"]
 
@@ -184,40 +184,45 @@ def reproduce(out: str | Path, dt: float = DT, u_max: float = U_MAX, figures: bo
     return res
 
 
-README_START, README_END = "<!-- reproduction:start -->", "<!-- reproduction:end -->"
+MARKDOWN_START, MARKDOWN_END = "<!-- reproduction:start -->", "<!-- reproduction:end -->"
+#: the page that shows the reproduction (its block is rewritten by ``--markdown``)
+MARKDOWN_PAGE = "docs/reproduction.md"
 
 
-def readme_block(res: dict[str, Any]) -> str:
-    """The README's reproduction block: the command and the table it printed."""
-    return f"{README_START}\n```\n$ astsmc-reproduce --out docs/reproduction\n{format_table(res)}\n```\n{README_END}"
+def markdown_block(res: dict[str, Any]) -> str:
+    """The reproduction block of :data:`MARKDOWN_PAGE`: the command and the table it printed."""
+    command = f"astsmc-reproduce --out docs/reproduction --markdown {MARKDOWN_PAGE}"
+    return f"{MARKDOWN_START}\n```\n$ {command}\n{format_table(res)}\n```\n{MARKDOWN_END}"
 
 
-def update_readme(path: str | Path, res: dict[str, Any]) -> None:
-    """Replace the block between the reproduction markers of ``path`` with :func:`readme_block`."""
-    text = Path(path).read_text()
-    if README_START not in text or README_END not in text:
-        raise ValueError(f"{path}: no {README_START} ... {README_END} block to update")
-    head, rest = text.split(README_START, 1)
-    _, tail = rest.split(README_END, 1)
-    write_atomic(path, head + readme_block(res) + tail)
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Command line: ``astsmc-reproduce --out DIR``."""
-    p = argparse.ArgumentParser(description="Reproduce the paper's Tables 2-3 and Figs. 3-9.")
+def parser() -> Parser:
+    """The command line of ``astsmc-reproduce``."""
+    p = Parser(prog="astsmc-reproduce", description="Reproduce the paper's Tables 2-3 and Figs. 3-9.")
     p.add_argument("--out", default="out/reproduction", help="output folder (default: out/reproduction)")
     p.add_argument("--dt", type=float, default=DT, help="control period [s] (default 0.001)")
     p.add_argument("--u-max", type=float, default=U_MAX, help="actuator saturation [V] (default 10)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--readme", help="also rewrite the reproduction block of this README")
-    args = p.parse_args(argv)
+    p.add_argument("--markdown", help=f"also rewrite the reproduction block of this page (e.g. {MARKDOWN_PAGE})")
+    return p
+
+
+def _main(args: Any) -> int:
     t0 = time.perf_counter()
+    check_out_dir(args.out)
+    if args.markdown:  # fail before the runs when the page has no block
+        read_block(args.markdown, MARKDOWN_START, MARKDOWN_END)
     res = reproduce(args.out, dt=args.dt, u_max=args.u_max, figures=not args.no_figures)
     print(format_table(res))
-    if args.readme:
-        update_readme(args.readme, res)
+    if args.markdown:
+        replace_block(args.markdown, MARKDOWN_START, MARKDOWN_END, markdown_block(res))
     print(f"wrote {Path(args.out) / 'reproduction.json'} and figures in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: ``astsmc-reproduce --out DIR``; returns the exit status (:mod:`astsmc_eval.cli`)."""
+    return run("astsmc-reproduce", parser(), _main, argv)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

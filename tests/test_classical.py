@@ -7,10 +7,7 @@ import numpy as np
 import pytest
 
 import astsmc_gym  # noqa: F401  (registers ThreeDofArm-v0)
-from astsmc_gym import metrics
-from astsmc_gym.evaluation import rollout
-from astsmc_gym.params import B_NOMINAL, A
-from baselines.classical import (
+from astsmc_baselines.classical import (
     PID,
     PID_BANDWIDTH,
     BoundaryLayerSMC,
@@ -18,7 +15,10 @@ from baselines.classical import (
     pid_bandwidth,
     pid_gains,
 )
-from baselines.smc import ASTSMC
+from astsmc_baselines.smc import ASTSMC
+from astsmc_gym import metrics
+from astsmc_gym.evaluation import rollout
+from astsmc_gym.params import B_NOMINAL, A
 
 POLICIES = [PID, BoundaryLayerSMC, ZeroPolicy]
 

@@ -10,9 +10,9 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.registry import load_residual_agent, make_policy, policy_label
-from eval.ensemble import MeanAgent, StackedActors, read_manifest, write_manifest
-from train.cli import main
+from astsmc_eval.ensemble import MeanAgent, StackedActors, read_manifest, write_manifest
+from astsmc_eval.policies import load_residual_agent, make_policy, policy_label
+from astsmc_train.cli import main
 
 TINY = {
     "learning_starts": 100,
@@ -55,11 +55,12 @@ def test_mean_agent_averages_the_members_deterministic_actions():
         MeanAgent([])
 
 
+@pytest.mark.slow
 def test_stacked_actors_equal_the_members_own_predict(ensemble):
     import gymnasium as gym
     from stable_baselines3 import PPO, TD3
 
-    from eval.models import load_sb3_policy
+    from astsmc_eval.models import load_sb3_policy
 
     rng = np.random.default_rng(1)
     sac = [load_sb3_policy(ensemble / f"seed_{s}" / "best_model.zip") for s in (3, 4)]
@@ -80,6 +81,7 @@ def test_stacked_actors_equal_the_members_own_predict(ensemble):
     assert MeanAgent([td3[0], other]).stacked is None  # falls back to the members' predict
 
 
+@pytest.mark.slow
 def test_an_ensemble_run_trains_one_member_per_seed(ensemble):
     manifest = yaml.safe_load((ensemble / "ensemble.yml").read_text())
     assert manifest["members"] == ["seed_3/best_model.zip", "seed_4/best_model.zip"]
@@ -94,6 +96,7 @@ def test_an_ensemble_run_trains_one_member_per_seed(ensemble):
     assert w3 != (ensemble / "seed_4" / "final_model.zip").read_bytes()
 
 
+@pytest.mark.slow
 def test_the_ensemble_acts_with_the_mean_of_its_members(ensemble):
     policy = make_policy(f"residual:{ensemble}")
     members = [load_residual_agent(ensemble / f"seed_{s}" / "best_model.zip") for s in (3, 4)]
@@ -107,6 +110,7 @@ def test_the_ensemble_acts_with_the_mean_of_its_members(ensemble):
     assert policy_label(f"residual:{ensemble / 'ensemble.yml'}") == "ens"
 
 
+@pytest.mark.slow
 def test_resume_continues_only_the_unfinished_members(ensemble, tmp_path):
     run = tmp_path / "ens"
     shutil.copytree(ensemble, run)
@@ -122,6 +126,7 @@ def test_resume_continues_only_the_unfinished_members(ensemble, tmp_path):
     assert read_manifest(run / "ensemble.yml") == [run / f"seed_{s}" / "best_model.zip" for s in (3, 4)]
 
 
+@pytest.mark.slow
 def test_a_failed_member_is_named_and_no_manifest_is_written(ensemble, tmp_path, capsys):
     run = tmp_path / "ens"
     shutil.copytree(ensemble, run)
@@ -147,6 +152,7 @@ def test_bad_ensemble_arguments(argv, message, tmp_path, capsys):
     assert message in capsys.readouterr().err and not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_bad_manifests_are_refused_by_name(ensemble, tmp_path):
     def manifest(text):
         p = tmp_path / "ensemble.yml"
@@ -168,6 +174,7 @@ def test_bad_manifests_are_refused_by_name(ensemble, tmp_path):
         read_manifest(manifest(f"members: [{member}, gone.zip]\n"))
 
 
+@pytest.mark.slow
 def test_members_with_other_residual_settings_are_refused(ensemble, tmp_path):
     for s in (3, 4):
         shutil.copytree(ensemble / f"seed_{s}", tmp_path / f"seed_{s}")
@@ -179,9 +186,10 @@ def test_members_with_other_residual_settings_are_refused(ensemble, tmp_path):
         load_residual_agent(tmp_path / "ensemble.yml")
 
 
+@pytest.mark.slow
 def test_training_figures_of_an_ensemble(ensemble, tmp_path):
-    from eval.training_figures import main as figures
-    from eval.training_figures import member_runs, validation_episodes
+    from astsmc_eval.analysis.training_figures import main as figures
+    from astsmc_eval.analysis.training_figures import member_runs, validation_episodes
 
     assert member_runs(ensemble) == [ensemble / "seed_3", ensemble / "seed_4"]
     assert validation_episodes(ensemble).episodes == 2  # the members' eval_episodes
@@ -190,10 +198,11 @@ def test_training_figures_of_an_ensemble(ensemble, tmp_path):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_a_model_file_loads_once_and_reloads_when_it_changes(ensemble, tmp_path):
     import os
 
-    from eval.models import load_sb3_policy
+    from astsmc_eval.models import load_sb3_policy
 
     path = tmp_path / "m.zip"
     shutil.copy(ensemble / "seed_3" / "best_model.zip", path)

@@ -5,7 +5,12 @@ them with numba's noalias flag (so that LLVM vectorises them) changes no bit.
 from __future__ import annotations
 
 import math
+import os
 import pickle
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
 import gymnasium as gym
 import numba
@@ -141,3 +146,52 @@ def test_without_numbas_internals_the_kernels_fall_back_to_a_plain_compile(monke
     ):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(s1, s2)
+
+
+def test_the_fast_path_is_active_on_the_pinned_numba_range():
+    """The installed numba lies in the tested range, pyproject pins exactly that range, and the
+    probe passed: the kernels are compiled with the noalias flag.
+    """
+    low, high = _jit.TESTED_NUMBA
+    assert low <= _jit._version(numba.__version__) < high
+    pyproject = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
+    pin = f'"numba>={low[0]}.{low[1]},<{high[0]}.{high[1]}"'
+    assert pin in pyproject
+    assert _jit.NOALIAS and _jit.FALLBACK_REASON == ""
+    assert type(plant.advance).__name__ == "_NoAliasDispatcher"
+
+
+@pytest.mark.parametrize(
+    ("patch", "reason"),
+    [
+        ("numba.__version__ = '0.99.0'", "outside the tested range"),
+        ("import numba.core.registry as r; del r.CPUDispatcher", "AttributeError"),
+        ("import numba.core.registry as r; r.CPUTarget.__init__ = lambda self: None", "TypeError"),  # a new signature
+    ],
+)
+def test_a_failed_probe_falls_back_to_plain_njit_with_one_warning(patch, reason):
+    """Outside the range, with internals missing or a changed signature, the import still
+    works, warns once naming the reason, and the kernels give the same results.
+    """
+    code = (
+        f"import numba; {patch}\n"
+        "import warnings, numpy as np\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    from astsmc_gym import _jit\n"
+        "    import gymnasium as gym, astsmc_gym\n"
+        "    env = gym.make('ThreeDofArm-v0'); obs, _ = env.reset(seed=3)\n"
+        "    for _ in range(5): obs, *_ = env.step(np.ones(3, np.float32))\n"
+        "msgs = [str(x.message) for x in w if 'plain numba.njit' in str(x.message)]\n"
+        "print(_jit.NOALIAS, len(msgs), msgs[0] if msgs else '', repr(obs.tolist()))\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": tempfile.mkdtemp()}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+    assert res.returncode == 0, res.stderr
+    noalias, count, rest = res.stdout.split(" ", 2)
+    assert noalias == "False" and count == "1" and reason in rest
+    env_fast = gym.make(astsmc_gym.ENV_ID)
+    obs, _ = env_fast.reset(seed=3)
+    for _ in range(5):
+        obs, *_ = env_fast.step(np.ones(3, np.float32))
+    assert rest.rstrip().endswith(repr(obs.tolist()))  # the same bits on the fallback

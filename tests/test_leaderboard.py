@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from astsmc_eval import leaderboard
+from astsmc_eval.io import read_block, write_with
+from astsmc_eval.policies import BUILTIN
 from astsmc_gym.suites import FIRST_TEST_SEED, SUITES, TRAIN_SEEDS, VALIDATION_SEEDS, check_training_seeds, get_suite
-from eval import leaderboard
-from eval.io import write_with
 
 ROOT = Path(__file__).resolve().parents[1]
 REQUIRED = {
@@ -68,11 +71,14 @@ def table_rows(md: str) -> list[str]:
     return [line for line in md.splitlines() if line.startswith("## ") or line.startswith("| ")]
 
 
-def test_committed_leaderboard_is_reproduced_exactly_from_its_seeds():
+@pytest.mark.slow
+def test_committed_leaderboard_and_readme_headline_are_reproduced_exactly_from_their_seeds():
     committed = (ROOT / "LEADERBOARD.md").read_text()
-    rows = leaderboard.run(leaderboard.DEFAULT_POLICIES, list(SUITES), show_progress=False)
+    rows = leaderboard.run(leaderboard.default_policies(), list(SUITES), show_progress=False)
     fresh = leaderboard.to_markdown(rows, "")
     assert table_rows(fresh) == table_rows(committed)
+    readme = read_block(ROOT / "README.md", leaderboard.HEADLINE_START, leaderboard.HEADLINE_END)
+    assert readme == leaderboard.headline_block(rows)
 
 
 def test_suite_seeds_are_test_seeds_and_training_ranges_are_disjoint_from_them():
@@ -90,9 +96,9 @@ def test_suite_seeds_are_test_seeds_and_training_ranges_are_disjoint_from_them()
 def test_module_attribute_policies_and_suite_files(tmp_path):
     suite = tmp_path / "mine.yaml"
     suite.write_text("name: mine\nscenario: paper-nominal\noverrides: {duration: 0.5}\nseeds: [7]\n")
-    rows = leaderboard.run(["baselines.smc:ASTSMC", "astsmc"], [str(suite)], show_progress=False)
+    rows = leaderboard.run(["astsmc_baselines.smc:ASTSMC", "astsmc"], [str(suite)], show_progress=False)
     assert rows[0]["rms_mean_deg"] == rows[1]["rms_mean_deg"]  # the same controller, two specs
-    assert {r["policy"] for r in rows} == {"baselines.smc:ASTSMC", "astsmc"}
+    assert {r["policy"] for r in rows} == {"astsmc_baselines.smc:ASTSMC", "astsmc"}
 
 
 def test_sb3_model_by_path(tmp_path):
@@ -178,10 +184,39 @@ def test_an_interrupted_write_leaves_no_half_written_output(tmp_path):
         ("residual:runs/sac0/best_model.zip", "sac0"),
         ("residual:runs/sac0/final_model.zip", "sac0"),
         ("sb3:models/my-agent.zip:SAC", "my-agent"),
-        ("residual:astsmc_gym/models/residual-sac/model.zip", "residual-sac"),
+        ("residual:eval/shipped/residual-sac/model.zip", "residual-sac"),
     ],
 )
 def test_policy_labels_name_the_run_not_its_file(spec, label):
-    from baselines.registry import policy_label
+    from astsmc_eval.policies import policy_label
 
     assert policy_label(spec) == label
+
+
+def run_without_rl(args: list[str], tmp_path: Path) -> subprocess.CompletedProcess:
+    """``astsmc-leaderboard ARGS`` in a fresh interpreter where stable-baselines3 and torch
+    cannot be imported (what a core install, ``pip install .``, has).
+    """
+    code = (
+        "import sys\n"
+        "for m in ('torch', 'stable_baselines3'): sys.modules[m] = None\n"
+        "from astsmc_eval.leaderboard import main\n"
+        f"sys.exit(main({args!r}))\n"
+    )
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+
+
+def test_a_core_install_ranks_the_builtin_policies_and_says_how_to_add_the_models(tmp_path):
+    res = run_without_rl(["--suites", "paper-nominal", "--out", "out", "--no-progress"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    notice = [line for line in res.stderr.splitlines() if "rl extra" in line]
+    assert len(notice) == 1 and "residual-sac" in notice[0] and "pip install 'astsmc-gym[rl]'" in notice[0]
+    ranked = {r["policy"] for r in json.loads((tmp_path / "out" / "leaderboard.json").read_text())}
+    assert ranked == set(BUILTIN)
+
+
+def test_a_core_install_refuses_a_model_in_one_line(tmp_path):
+    res = run_without_rl(["--policies", "residual-sac", "--suites", "paper-nominal", "--out", "out"], tmp_path)
+    err = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(err) == 1 and "needs the rl extra" in err[0]
+    assert not (tmp_path / "out").exists()

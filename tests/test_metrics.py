@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from astsmc_baselines.smc import ASTSMC
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
-from baselines.smc import ASTSMC
 
 
 def test_rms_by_hand():
@@ -133,7 +133,7 @@ def test_squared_error_since_jump_refuses_bad_edges():
 
 
 def test_error_profile_prints_the_split_that_sums_to_the_rms(capsys):
-    from eval import error_profile
+    from astsmc_eval.analysis import error_profile
 
     assert error_profile.main(["pid", "--episodes", "2"]) == 0
     rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from astsmc_baselines.residual import make_residual_vector_env as ThreeDofArmResidualVectorEnv
 from astsmc_gym.per_joint import (
     JOINT_OBS_SIZE,
     JointSharedAgent,
@@ -13,7 +14,6 @@ from astsmc_gym.per_joint import (
     split_joints,
 )
 from astsmc_gym.residual import OBSERVER_OBS_SIZE, RESIDUAL_OBS_SIZE
-from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
 
 
 @pytest.mark.parametrize(("size", "per"), [(RESIDUAL_OBS_SIZE, 11), (OBSERVER_OBS_SIZE, 13)])
@@ -54,7 +54,7 @@ def test_joint_shared_agent_maps_each_joint_to_its_own_action():
 
 def run_joint_rewards(rate_penalty: float, steps: int = 30, error_l1_weight: float = 0.0):
     env = ThreeDofArmResidualVectorEnv(
-        4, rate_penalty=rate_penalty, max_episode_steps=25, error_l1_weight=error_l1_weight
+        num_envs=4, rate_penalty=rate_penalty, max_episode_steps=25, error_l1_weight=error_l1_weight
     )
     env._batch.joint_rewards = True
     env.reset(seed=11)
@@ -77,7 +77,7 @@ def test_the_three_joints_rewards_average_to_the_envs_reward(rate_penalty, l1):
 
 
 def test_joint_rewards_are_not_computed_unless_asked():
-    env = ThreeDofArmResidualVectorEnv(2)
+    env = ThreeDofArmResidualVectorEnv(num_envs=2)
     env.reset(seed=0)
     assert "joint_reward" not in env.step(np.zeros((2, 3), dtype=np.float32))[4]
 
@@ -85,10 +85,10 @@ def test_joint_rewards_are_not_computed_unless_asked():
 @pytest.mark.parametrize("observer", [False, True])
 def test_per_joint_vec_env_is_the_native_env_split_by_joint(observer):
     pytest.importorskip("stable_baselines3")
-    from train.vec_env import PerJointVecEnv
+    from astsmc_train.vec_env import PerJointVecEnv
 
-    venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(2, max_episode_steps=3, observer=observer))
-    ref = ThreeDofArmResidualVectorEnv(2, max_episode_steps=3, observer=observer)
+    venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(num_envs=2, max_episode_steps=3, observer=observer))
+    ref = ThreeDofArmResidualVectorEnv(num_envs=2, max_episode_steps=3, observer=observer)
     ref._batch.joint_rewards = True
     size = 16 if observer else JOINT_OBS_SIZE
     assert venv.num_envs == 6 and venv.observation_space.shape == (size,) and venv.action_space.shape == (1,)
@@ -111,11 +111,11 @@ def test_per_joint_vec_env_is_the_native_env_split_by_joint(observer):
 
 def test_joint_weights_scale_each_joints_error_term_not_its_rate_penalty():
     pytest.importorskip("stable_baselines3")
-    from train.vec_env import PerJointVecEnv
+    from astsmc_train.vec_env import PerJointVecEnv
 
     w = np.array([2.0, 1.0, 0.5])
-    venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(2, rate_penalty=3.0), joint_weights=w)
-    ref = ThreeDofArmResidualVectorEnv(2, rate_penalty=3.0)
+    venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(num_envs=2, rate_penalty=3.0), joint_weights=w)
+    ref = ThreeDofArmResidualVectorEnv(num_envs=2, rate_penalty=3.0)
     ref._batch.joint_rewards = True
     venv.seed(8)
     venv.reset()
@@ -132,7 +132,7 @@ def test_joint_weights_scale_each_joints_error_term_not_its_rate_penalty():
 @pytest.mark.parametrize("bad", [[1.0, 2.0], [1.0, -1.0, 1.0], [1.0, float("nan"), 1.0]])
 def test_bad_joint_weights_are_refused(bad):
     pytest.importorskip("stable_baselines3")
-    from train.vec_env import PerJointVecEnv
+    from astsmc_train.vec_env import PerJointVecEnv
 
     with pytest.raises(ValueError, match=r"joint_weights: expected 3 positive numbers, got \["):
-        PerJointVecEnv(ThreeDofArmResidualVectorEnv(1), joint_weights=bad)
+        PerJointVecEnv(ThreeDofArmResidualVectorEnv(num_envs=1), joint_weights=bad)

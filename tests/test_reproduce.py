@@ -10,8 +10,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eval.paper_results import PAPER_RMS_DEG
-from eval.reproduce import CONTROLLERS, README_END, README_START, format_table, readme_block, reproduce
+from astsmc_eval.io import read_block
+from astsmc_eval.paper_results import PAPER_RMS_DEG
+from astsmc_eval.reproduce import (
+    CONTROLLERS,
+    MARKDOWN_END,
+    MARKDOWN_PAGE,
+    MARKDOWN_START,
+    format_table,
+    markdown_block,
+    reproduce,
+)
+
+# the end-to-end reproduction (both paper scenarios, three controllers, figures)
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +72,7 @@ def test_table_prints_ours_beside_the_paper(result):
 
 def test_command_line_runs(tmp_path):
     res = subprocess.run(
-        [sys.executable, "-m", "eval.reproduce", "--out", str(tmp_path), "--no-figures"],
+        [sys.executable, "-m", "astsmc_eval.reproduce", "--out", str(tmp_path), "--no-figures"],
         capture_output=True,
         text=True,
         timeout=600,
@@ -69,8 +81,7 @@ def test_command_line_runs(tmp_path):
     assert "Table 2" in res.stdout and (tmp_path / "reproduction.json").exists()
 
 
-def test_readme_shows_what_the_code_computes(result):
+def test_reproduction_page_shows_what_the_code_computes(result):
     _, res = result
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    start, end = readme.index(README_START), readme.index(README_END) + len(README_END)
-    assert readme[start:end] == readme_block(res)
+    page = Path(__file__).resolve().parents[1] / MARKDOWN_PAGE
+    assert read_block(page, MARKDOWN_START, MARKDOWN_END) == markdown_block(res)

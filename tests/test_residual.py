@@ -10,6 +10,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import astsmc_gym
+from astsmc_baselines.residual import astsmc_base
+from astsmc_baselines.smc import ASTSMC, KAPPA_RAD
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.residual import (
@@ -19,7 +21,6 @@ from astsmc_gym.residual import (
     ResidualBatch,
     residual_features,
 )
-from baselines.smc import ASTSMC, KAPPA_RAD
 
 RID = astsmc_gym.RESIDUAL_ENV_ID
 
@@ -62,7 +63,7 @@ def test_a_loaded_agent_rebuilds_the_base_it_was_trained_on(tmp_path):
     sb3 = pytest.importorskip("stable_baselines3")
     import yaml
 
-    from baselines.registry import load_residual_agent
+    from astsmc_eval.policies import load_residual_agent
 
     model = sb3.SAC("MlpPolicy", gym.make(RID), policy_kwargs={"net_arch": [8]}, device="cpu")
     model.save(tmp_path / "best_model.zip")
@@ -86,7 +87,7 @@ def test_zero_action_reproduces_astsmc_exactly(scenario):
 def test_the_agent_acts_on_the_base_env_exactly_as_in_the_residual_env():
     agent = LinearAgent()
     err, u = episode_traces(gym.make(RID, scenario="randomized"), seed=4, agent=agent)
-    via_base = rollout(ResidualAgentPolicy(agent), "randomized", [4])
+    via_base = rollout(ResidualAgentPolicy(agent, base_factory=astsmc_base), "randomized", [4])
     np.testing.assert_array_equal(err, via_base.error)
     np.testing.assert_array_equal(u, via_base.u)
     assert not np.array_equal(u, rollout(ASTSMC(), "randomized", [4]).u)  # the residual did something
@@ -97,11 +98,11 @@ def test_the_agent_with_a_power_map_acts_on_the_base_env_as_in_the_residual_env(
     env = gym.make(RID, scenario="randomized", residual_power=2.0)
     err, u = episode_traces(env, seed=4, agent=agent)
     assert err.shape == (1, 10_000, 3)  # the whole episode, no failure
-    policy = ResidualAgentPolicy(agent, residual_power=2.0)
+    policy = ResidualAgentPolicy(agent, residual_power=2.0, base_factory=astsmc_base)
     via_base = rollout(policy, "randomized", [4])
     np.testing.assert_array_equal(err, via_base.error)
     np.testing.assert_array_equal(u, via_base.u)
-    linear = ResidualAgentPolicy(agent)
+    linear = ResidualAgentPolicy(agent, base_factory=astsmc_base)
     assert not np.array_equal(u, rollout(linear, "randomized", [4]).u)  # the power reached the command
 
 
@@ -111,20 +112,22 @@ def test_the_agent_with_the_observer_acts_on_the_base_env_as_in_the_residual_env
     assert env.observation_space.shape == (OBSERVER_OBS_SIZE,)
     err, u = episode_traces(env, seed=8, agent=agent)
     assert err.shape == (1, 10_000, 3)
-    policy = ResidualAgentPolicy(agent, observer=True)
+    policy = ResidualAgentPolicy(agent, observer=True, base_factory=astsmc_base)
     via_base = rollout(policy, "randomized", [8], obs_noise=(0.01, 0.5))
     np.testing.assert_array_equal(err, via_base.error)
     np.testing.assert_array_equal(u, via_base.u)
     blind = LinearAgent(seed=2, size=OBSERVER_OBS_SIZE)
     blind.w[:, RESIDUAL_OBS_SIZE:] = 0.0  # the same agent without the observer's entries
     padded = type("Padded", (), {"predict": lambda _, x, **k: blind.predict(np.pad(x, ((0, 0), (0, 6))))})()
-    assert not np.array_equal(u, rollout(ResidualAgentPolicy(padded), "randomized", [8], obs_noise=(0.01, 0.5)).u)
+    assert not np.array_equal(
+        u, rollout(ResidualAgentPolicy(padded, base_factory=astsmc_base), "randomized", [8], obs_noise=(0.01, 0.5)).u
+    )
 
 
 def observer_batch(scenario: str, seed: int) -> tuple[ResidualBatch, np.ndarray]:
     from astsmc_gym.scenarios import get_scenario
 
-    batch = ResidualBatch(1, 1e-3, 10.0, (0.0, 0.0), observer=True)
+    batch = ResidualBatch(1, 1e-3, 10.0, (0.0, 0.0), observer=True, base_factory=astsmc_base)
     episode = get_scenario(scenario).sample(np.random.default_rng(seed), 1e-3)
     feats, _ = batch.load(np.array([0]), [episode], [0], [10_000])
     return batch, feats
@@ -306,8 +309,9 @@ def test_bad_actions_raise_value_error():
         env.unwrapped.step(np.array([np.nan, 0.0, 0.0]))
 
 
+@pytest.mark.slow
 def test_residual_probe_prints_its_table(capsys):
-    from eval.residual_probe import main
+    from astsmc_eval.analysis.residual_probe import main
 
     main(["--episodes", "1"])
     out = capsys.readouterr().out
@@ -316,8 +320,8 @@ def test_residual_probe_prints_its_table(capsys):
 
 def test_oracle_residual_bounds():
     """With no room it is ASTSMC; with all the room, decided every period, it is its target."""
-    from baselines.registry import make_policy
-    from eval.residual_probe import OracleResidual
+    from astsmc_eval.analysis.residual_probe import OracleResidual
+    from astsmc_eval.policies import make_policy
 
     seeds = [900_000, 900_001]
     none = rollout(OracleResidual(make_policy("pid"), 0.0), "randomized", seeds)
@@ -328,11 +332,11 @@ def test_oracle_residual_bounds():
 
 
 def test_the_adaptation_is_what_stops_the_oracle():
-    """The README's finding, on 4 validation episodes: the oracle residual (PID's command, held
+    """The finding of docs/residual-rl.md, on 4 validation episodes: the oracle residual (PID's command, held
     10 ms, 10 V) makes ASTSMC worse with Table 1's kappa and better with a slow adaptation.
     """
-    from baselines.registry import make_policy
-    from eval.residual_probe import OracleResidual
+    from astsmc_eval.analysis.residual_probe import OracleResidual
+    from astsmc_eval.policies import make_policy
 
     seeds = list(range(900_000, 900_004))
 

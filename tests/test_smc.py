@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import astsmc_gym
+from astsmc_baselines.smc import ASTSMC, STSMC
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.params import B_NOMINAL, B_PERTURBED, A, C
-from baselines.smc import ASTSMC, STSMC
 
 
 @pytest.fixture(scope="module")

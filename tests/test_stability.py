@@ -1,4 +1,4 @@
-"""baselines.stability against hand arithmetic and against simulations of the super-twisting loop."""
+"""astsmc_baselines.stability against hand arithmetic and against simulations of the super-twisting loop."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from baselines.stability import (
+from astsmc_baselines.stability import (
     convergence_time_bound,
     convergence_time_paper,
     is_stable,

@@ -16,13 +16,13 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
+from astsmc_baselines.residual import astsmc_base
+from astsmc_eval.models import load_sb3_policy
+from astsmc_eval.policies import load_residual_agent
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
-from astsmc_gym.residual import base_controller
 from astsmc_gym.suites import VALIDATION_SUITE, load_suite
-from baselines.registry import load_residual_agent
-from eval.models import load_sb3_policy
-from train.cli import main
+from astsmc_train.cli import main
 
 TINY = {
     "learning_starts": 200,
@@ -63,6 +63,7 @@ def smoke(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_smoke_run_writes_a_loadable_model_and_its_config(smoke):
     for name in ("config.yml", "args.yml", "command.txt", "validation.json", "best_model.zip", "final_model.zip"):
         assert (smoke / name).exists(), name
@@ -79,18 +80,20 @@ def test_smoke_run_writes_a_loadable_model_and_its_config(smoke):
     assert list((smoke / "tb").rglob("events.out.tfevents.*"))
 
 
+@pytest.mark.slow
 def test_the_agent_starts_as_astsmc(smoke):
     """Do no harm: zeroed last layer, so the first validation equals ASTSMC's score."""
     curve = json.loads((smoke / "validation.json").read_text())["curve"]
     suite = load_suite(VALIDATION_SUITE).head(2)
     kappa = yaml.safe_load((smoke / "config.yml").read_text())["env_kwargs"].get("base_kappa")
-    base = base_controller(1e-3, kappa)  # the ASTSMC the run composes with
+    base = astsmc_base(1e-3, kappa)  # the ASTSMC the run composes with
     astsmc = float(metrics.rms_score(rollout(base, suite.scenario, suite.seeds).error).mean())
     # the first validation comes after one step of the 4 episodes x 3 joints
     assert curve[0]["timesteps"] <= 4 * 3 and curve[0]["rms_deg"] == pytest.approx(astsmc, rel=1e-12)
     assert [p["timesteps"] for p in curve] == sorted(p["timesteps"] for p in curve)
 
 
+@pytest.mark.slow
 def test_pure_rl_run_saves_the_base_switched_off(tmp_path):
     out = tmp_path / "pure"
     argv = ["--algo", "sac", "--timesteps", "200", "--no-base", "--out", str(out), "--no-progress"]
@@ -101,6 +104,7 @@ def test_pure_rl_run_saves_the_base_switched_off(tmp_path):
     assert policy.controller is None and policy.limit_v == 10.0
 
 
+@pytest.mark.slow
 def test_per_joint_run_trains_one_policy_for_the_three_joints(tmp_path):
     """``per_joint: true``: the saved agent takes 14 entries and gives one action; the loader
     wraps it back into an agent of the arm, which starts as ASTSMC (zeroed last layer).
@@ -118,13 +122,14 @@ def test_per_joint_run_trains_one_policy_for_the_three_joints(tmp_path):
     curve = json.loads((out / "validation.json").read_text())["curve"]
     suite = load_suite(VALIDATION_SUITE).head(2)
     kappa = yaml.safe_load((out / "config.yml").read_text())["env_kwargs"].get("base_kappa")
-    astsmc = float(metrics.rms_score(rollout(base_controller(1e-3, kappa), suite.scenario, suite.seeds).error).mean())
+    astsmc = float(metrics.rms_score(rollout(astsmc_base(1e-3, kappa), suite.scenario, suite.seeds).error).mean())
     assert curve[0]["rms_deg"] == pytest.approx(astsmc, rel=1e-12)
     assert curve[-1]["timesteps"] >= 600 and len(curve) >= 2
     r = rollout(policy, "randomized", [3])
     assert np.all(np.isfinite(r.u)) and r.u.shape == (1, 10_000, 3)
 
 
+@pytest.mark.slow
 def test_observer_run_with_a_decaying_learning_rate(tmp_path):
     """``observer: true`` trains on 16 entries per joint, and the loader rebuilds the observer;
     ``learning_rate: lin_X`` falls linearly from X to 0 (the zoo's schedule), saved with the model.
@@ -144,6 +149,7 @@ def test_observer_run_with_a_decaying_learning_rate(tmp_path):
     assert np.all(np.isfinite(r.u))
 
 
+@pytest.mark.slow
 def test_bad_schedule_and_bad_env_kwargs_in_a_models_config(tmp_path, smoke, capsys):
     import shutil
 
@@ -168,7 +174,7 @@ def test_warmup_actions_are_small_not_uniform():
     import gymnasium as gym
 
     import astsmc_gym  # noqa: F401
-    from train.algorithms import ResidualSAC
+    from astsmc_train.algorithms import ResidualSAC
 
     model = ResidualSAC("MlpPolicy", gym.make("ThreeDofArmResidual-v0"), learning_starts=1000, seed=0, device="cpu")
     model.warmup_std = 0.1
@@ -176,13 +182,14 @@ def test_warmup_actions_are_small_not_uniform():
     assert abs(actions.mean()) < 0.02 and 0.08 < actions.std() < 0.12  # uniform on [-1, 1] would have std 0.58
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_continues_from_the_last_checkpoint(tmp_path):
     out = tmp_path / "run"
     cfg = write_config(tmp_path / "c.yml", checkpoint_freq=200, eval_freq=100000)
     cmd = [
         sys.executable,
         "-m",
-        "train",
+        "astsmc_train",
         "--algo",
         "sac",
         "--timesteps",
@@ -250,8 +257,9 @@ def test_bad_config_and_out_folders(tmp_path, capsys):
     assert "no run to resume" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_trained_agent_goes_on_the_leaderboard_by_path(smoke, tmp_path):
-    from eval import leaderboard
+    from astsmc_eval import leaderboard
 
     suite = tmp_path / "short.yaml"
     suite.write_text("name: short\nscenario: randomized\noverrides: {duration: 0.5}\nseeds: [1000000, 1000001]\n")
@@ -260,10 +268,11 @@ def test_a_trained_agent_goes_on_the_leaderboard_by_path(smoke, tmp_path):
     assert all(np.isfinite(r["rms_mean_deg"]) for r in rows)
 
 
+@pytest.mark.slow
 def test_a_residual_model_without_its_config_is_refused(smoke, tmp_path):
     import shutil
 
-    from baselines.registry import make_policy
+    from astsmc_eval.policies import make_policy
 
     lonely = tmp_path / "lonely.zip"
     shutil.copy(smoke / "best_model.zip", lonely)
@@ -271,17 +280,19 @@ def test_a_residual_model_without_its_config_is_refused(smoke, tmp_path):
         make_policy(f"residual:{lonely}")
 
 
+@pytest.mark.slow
 def test_training_figures(smoke, tmp_path):
-    from eval.training_figures import main as figures
+    from astsmc_eval.analysis.training_figures import main as figures
 
     figures([str(smoke), "--out", str(tmp_path)])
     for name in ("learning_curve.png", "tracking_residual.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
-    from eval.training_figures import validation_episodes
+    from astsmc_eval.analysis.training_figures import validation_episodes
 
     assert validation_episodes(smoke).seeds == load_suite(VALIDATION_SUITE).head(2).seeds  # the run's eval_episodes
 
 
+@pytest.mark.slow
 def test_resume_skips_a_checkpoint_cut_by_the_kill(smoke, tmp_path, capsys):
     import shutil
 
@@ -304,7 +315,7 @@ def test_resume_skips_a_checkpoint_cut_by_the_kill(smoke, tmp_path, capsys):
 
 def shipped_members(path):
     """The model files of a shipped model: its zip, or its ensemble's members."""
-    from eval.ensemble import read_manifest
+    from astsmc_eval.ensemble import read_manifest
 
     return read_manifest(path) if path.name == "ensemble.yml" else [path]
 
@@ -313,10 +324,10 @@ def test_shipped_models_load_and_act():
     import gymnasium as gym
 
     import astsmc_gym  # noqa: F401
-    from baselines.registry import make_policy, shipped_models
+    from astsmc_eval.policies import make_policy, shipped_models
 
     assert {"residual-sac", "sac-pure"} <= set(shipped_models())
-    from baselines.smc import KAPPA_RAD
+    from astsmc_baselines.smc import KAPPA_RAD
 
     residual, pure = make_policy("residual-sac"), make_policy("sac-pure")
     assert residual.controller.kappa.tolist() == [KAPPA_RAD] * 3 and residual.limit_v == 10.0
@@ -338,8 +349,8 @@ def test_the_shipped_models_configs_are_what_the_documented_commands_resolve():
     """``astsmc-train --algo sac`` (and with ``--no-base``) on ``sac.yml``'s defaults repeats
     the shipped runs: their saved configs equal the resolved hyperparameters.
     """
-    from baselines.registry import shipped_models
-    from train.cli import load_hyperparams
+    from astsmc_eval.policies import shipped_models
+    from astsmc_train.cli import load_hyperparams
 
     residual = load_hyperparams("sac")
     pure = dict(residual)

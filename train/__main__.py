@@ -1,5 +1,5 @@
-"""``python -m train``: the same as ``astsmc-train``."""
+"""``python -m astsmc_train``: the same as ``astsmc-train``."""
 
-from train.cli import main
+from astsmc_train.cli import main
 
 raise SystemExit(main())

@@ -1,7 +1,7 @@
 """``astsmc-train``: train a residual agent on ThreeDofArmResidual-v0 with stable-baselines3.
 
     astsmc-train --algo sac --seed 0 --threads 1 --out runs/residual-sac [--config FILE] [--resume]
-    astsmc-train --algo sac --seeds 0 1 --out runs/residual-sac     # an ensemble (train.ensemble)
+    astsmc-train --algo sac --seeds 0 1 --out runs/residual-sac     # an ensemble (astsmc_train.ensemble)
 
 Hyperparameters come from ``train/hyperparams/{algo}.yml`` (rl-baselines3-zoo's layout, keyed
 by env id), overridden by ``--config FILE`` (a YAML mapping of the same keys) and by the
@@ -28,10 +28,11 @@ from typing import Any
 
 import yaml
 
+from astsmc_eval.cli import Parser, run
+from astsmc_eval.io import write_atomic
 from astsmc_gym import RESIDUAL_ENV_ID
 from astsmc_gym.params import DT
 from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, Suite, check_training_seeds, load_suite
-from eval.io import write_atomic
 
 __all__ = ["check_out_folder", "load_hyperparams", "main", "saved_args", "train"]
 
@@ -118,7 +119,7 @@ def validation_episodes(params: dict[str, Any]) -> Suite:
 def _sb3_arguments(algo: str) -> list[str]:
     import inspect
 
-    from train.algorithms import ALGORITHMS
+    from astsmc_train.algorithms import ALGORITHMS
 
     return [p for p in inspect.signature(ALGORITHMS[algo].__init__).parameters if p not in ("self", "env", "policy")]
 
@@ -160,10 +161,10 @@ def train(args: argparse.Namespace, command: str) -> Path:
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
-    from train.algorithms import ALGORITHMS, zero_last_layer
-    from train.callbacks import SpeedCallback, ValidationCallback
-    from train.vec_env import NativeVecEnv, PerJointVecEnv
+    from astsmc_baselines.residual import make_residual_vector_env
+    from astsmc_train.algorithms import ALGORITHMS, zero_last_layer
+    from astsmc_train.callbacks import SpeedCallback, ValidationCallback
+    from astsmc_train.vec_env import NativeVecEnv, PerJointVecEnv
 
     out = Path(args.out)
     check_out_folder(out, args.resume)
@@ -191,7 +192,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
     check_training_seeds(seeds)
     torch.set_num_threads(max(1, args.threads))
     env_kwargs = dict(params.get("env_kwargs", {}))
-    venv = ThreeDofArmResidualVectorEnv(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
+    venv = make_residual_vector_env(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
     residual = venv.residual_settings
     per_joint = bool(params.get("per_joint", False))
     if params.get("joint_weights") is not None and not per_joint:
@@ -265,14 +266,17 @@ def saved_args(out: Path) -> dict[str, Any]:
     return saved if isinstance(saved, dict) else {}
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command line; returns the exit status (2 for bad input, with one line on stderr)."""
-    p = argparse.ArgumentParser(description="Train a residual agent on ThreeDofArmResidual-v0.")
+def parser() -> Parser:
+    """The command line of ``astsmc-train``."""
+    p = Parser(prog="astsmc-train", description="Train a residual agent on ThreeDofArmResidual-v0.")
     p.add_argument("--algo", choices=ALGOS, default="sac")
     p.add_argument("--timesteps", type=int, help="agent steps (decisions), summed over sub-envs")
     p.add_argument("--seed", type=int, default=0, help="training seed (episodes from TRAIN_SEEDS)")
     p.add_argument(
-        "--seeds", type=int, nargs="+", help="train an ensemble: one member per seed, side by side (train.ensemble)"
+        "--seeds",
+        type=int,
+        nargs="+",
+        help="train an ensemble: one member per seed, side by side (astsmc_train.ensemble)",
     )
     p.add_argument("--jobs", type=int, help="with --seeds: members trained at once (default: one per core)")
     p.add_argument("--out", required=True, help="the run's folder")
@@ -281,31 +285,36 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-base", action="store_true", help="switch ASTSMC off: pure RL with the full voltage range")
     p.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    args = p.parse_args(argv)
-    command = shlex.join(["astsmc-train", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        if args.timesteps is not None and args.timesteps < 1:
-            raise ValueError(f"--timesteps: expected a positive number, got {args.timesteps}")
-        if args.seed < 0:
-            raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
-        if args.seeds is not None and min(args.seeds) < 0:
-            raise ValueError(f"--seeds: expected non-negative integers, got {args.seeds}")
-        if args.jobs is not None and args.jobs < 1:
-            raise ValueError(f"--jobs: expected a positive number, got {args.jobs}")
-        if args.resume and args.seeds is None:  # an ensemble's folder resumes as an ensemble
-            saved = saved_args(Path(args.out))
-            if saved.get("seeds"):
-                for key in ("algo", "seeds", "no_base", "timesteps", "config"):
-                    setattr(args, key, saved.get(key, getattr(args, key)))
-        if args.seeds is not None:
-            from train.ensemble import train_ensemble
+    return p
 
-            train_ensemble(args, command)
-        else:
-            train(args, command)
-    except ValueError as e:
-        print(f"astsmc-train: error: {e}", file=sys.stderr)
-        return 2
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line; returns the exit status (the contract of :mod:`astsmc_eval.cli`)."""
+    command = shlex.join(["astsmc-train", *(sys.argv[1:] if argv is None else argv)])
+    return run("astsmc-train", parser(), lambda args: _main(args, command), argv)
+
+
+def _main(args: argparse.Namespace, command: str) -> int:
+    """Check the arguments, then train one run or an ensemble."""
+    if args.timesteps is not None and args.timesteps < 1:
+        raise ValueError(f"--timesteps: expected a positive number, got {args.timesteps}")
+    if args.seed < 0:
+        raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.seeds is not None and min(args.seeds) < 0:
+        raise ValueError(f"--seeds: expected non-negative integers, got {args.seeds}")
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs: expected a positive number, got {args.jobs}")
+    if args.resume and args.seeds is None:  # an ensemble's folder resumes as an ensemble
+        saved = saved_args(Path(args.out))
+        if saved.get("seeds"):
+            for key in ("algo", "seeds", "no_base", "timesteps", "config"):
+                setattr(args, key, saved.get(key, getattr(args, key)))
+    if args.seeds is not None:
+        from astsmc_train.ensemble import train_ensemble
+
+        train_ensemble(args, command)
+    else:
+        train(args, command)
     return 0
 
 

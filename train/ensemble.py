@@ -1,10 +1,10 @@
 """``astsmc-train --seeds S1 S2 ...``: an ensemble, one training per seed, run side by side.
 
-Each member is an ordinary run of ``astsmc-train`` (``python -m train ... --seed S --out
+Each member is an ordinary run of ``astsmc-train`` (``python -m astsmc_train ... --seed S --out
 OUT/seed_S``) in its own process, with the same algorithm, configuration, budget and flags;
 at most ``--jobs`` run at once (default: one per core), each with ``--threads / jobs`` torch
 threads. A member's output goes to ``OUT/seed_S.log``. When every member has finished,
-``OUT/ensemble.yml`` (:mod:`eval.ensemble`) lists their ``best_model.zip``: as a policy the
+``OUT/ensemble.yml`` (:mod:`astsmc_eval.ensemble`) lists their ``best_model.zip``: as a policy the
 ensemble acts with the mean of the members' deterministic actions. ``--resume`` continues
 every member that has not finished (from its last checkpoint, or from scratch if it had none)
 and leaves finished ones alone. A progress bar counts the members' validated timesteps.
@@ -22,9 +22,9 @@ from pathlib import Path
 
 import yaml
 
-from eval.ensemble import MANIFEST, write_manifest
-from eval.io import write_atomic
-from train.cli import check_out_folder, load_hyperparams
+from astsmc_eval.ensemble import MANIFEST, write_manifest
+from astsmc_eval.io import write_atomic
+from astsmc_train.cli import check_out_folder, load_hyperparams
 
 __all__ = ["member_command", "member_dir", "train_ensemble"]
 
@@ -40,8 +40,8 @@ def _member_log(out: Path, seed: int) -> Path:
 
 
 def member_command(args: argparse.Namespace, seed: int, threads: int, resume: bool) -> list[str]:
-    """The command line of the member of seed ``seed`` (``python -m train ...``)."""
-    cmd = [sys.executable, "-m", "train", "--algo", args.algo, "--seed", str(seed)]
+    """The command line of the member of seed ``seed`` (``python -m astsmc_train ...``)."""
+    cmd = [sys.executable, "-m", "astsmc_train", "--algo", args.algo, "--seed", str(seed)]
     cmd += ["--out", str(member_dir(args.out, seed)), "--threads", str(threads), "--no-progress"]
     if args.timesteps is not None:
         cmd += ["--timesteps", str(args.timesteps)]

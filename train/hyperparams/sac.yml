@@ -9,7 +9,7 @@
 # and joint_weights (weights on each joint's error term, about 1 / RMS_i: the metric's
 # first-order weights). learning_rate lin_X is the zoo's linear decay from X to 0.
 # These values trained the shipped residual-sac (and, with --no-base, sac-pure); see the
-# README's "Residual RL" for the runs that chose them.
+# docs/experiments.md for the runs that chose them.
 ThreeDofArmResidual-v0:
   n_timesteps: 6000000
   per_joint: true

@@ -1,5 +1,6 @@
-"""What every fixed policy shares: the observation's parts, gain checks, batched state, and
-stable-baselines3's calling convention.
+"""The policy contract of ``ThreeDofArm-v0``: the observation's parts, gain checks, batched
+state, and stable-baselines3's calling convention. The fixed baselines
+(:mod:`astsmc_baselines`) and the residual agent's policy build on it.
 
 A policy is called like an SB3 model::
 

@@ -1,7 +1,7 @@
 """Probe what a residual can do on top of ASTSMC, with hand-written (not learned) agents.
 
 Two agents, each on ASTSMC as specified (kappa = 2), with the slow adaptation of the same law
-in radians (kappa = 2 (pi/180)^2 = 6.09e-4, :data:`~baselines.smc.KAPPA_RAD`) and with its
+in radians (kappa = 2 (pi/180)^2 = 6.09e-4, :data:`~astsmc_baselines.smc.KAPPA_RAD`) and with its
 adaptation switched off (kappa = 0), scored with the shared metric (RMS [deg], TV(u) [V/s]) on validation episodes:
 
 - bang-off: a = sign(e + lead * e_d) while that predicted error exceeds ``off`` deg, else 0
@@ -19,24 +19,25 @@ angular frequency |theta_d| sqrt(kappa) [rad/s with theta_d in deg/s]. ASTSMC al
 slowly (e decays as exp(-n t), n = 2 /s); a residual that moves the arm faster raises theta_d
 to hundreds of deg/s, and the loop's period (15 ms at 300 deg/s) falls to the decision period.
 
-Run: ``python -m eval.residual_probe [--episodes 16] [--limit 3] [--off 3] [--lead 0.05]
+Run: ``astsmc-analysis residual-probe [--episodes 16] [--limit 3] [--off 3] [--lead 0.05]
 [--target pid]``.
 """
 
 from __future__ import annotations
 
-import argparse
 from typing import Any
 
 import numpy as np
 
+from astsmc_baselines.residual import astsmc_base
+from astsmc_baselines.smc import ASTSMC, KAPPA_RAD
+from astsmc_eval.cli import Parser, positive_int, run
+from astsmc_eval.policies import make_policy
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
+from astsmc_gym.policy import BatchedPolicy, Observation
 from astsmc_gym.residual import DECISION_PERIOD, ResidualAgentPolicy, base_command
 from astsmc_gym.suites import VALIDATION_SUITE, load_suite
-from baselines.base import BatchedPolicy, Observation
-from baselines.registry import make_policy
-from baselines.smc import ASTSMC, KAPPA_RAD
 
 __all__ = ["BangOff", "OracleResidual", "main"]
 
@@ -88,15 +89,22 @@ class OracleResidual(BatchedPolicy):
         return u_base + held, (z, b_hat, held, count + 1, *target_state)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Print the probe's table."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--episodes", type=int, default=16)
+PROG = "astsmc-analysis residual-probe"
+
+
+def parser() -> Parser:
+    """The tool's command line."""
+    p = Parser(prog=PROG, description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=positive_int, default=16, help="validation episodes (default 16)")
     p.add_argument("--limit", type=float, default=3.0, help="bang-off residual limit [V]")
     p.add_argument("--off", type=float, default=3.0, help="error below which the bang-off residual is off [deg]")
     p.add_argument("--lead", type=float, default=0.05, help="bang-off prediction horizon of the error [s]")
     p.add_argument("--target", default="pid", help="the oracle's target controller (a policy name)")
-    args = p.parse_args(argv)
+    return p
+
+
+def body(args: Any) -> int:
+    """Print the probe's table."""
     suite = load_suite(VALIDATION_SUITE).head(args.episodes)
 
     def score(policy: Any) -> tuple[float, float]:
@@ -106,8 +114,9 @@ def main(argv: list[str] | None = None) -> None:
     rows = [(f"{args.target} (the oracle's target)", "", "", *score(make_policy(args.target)))]
     for kappa in (2.0, KAPPA_RAD, 0.0):
         rows.append((f"ASTSMC (kappa {kappa:.3g})", "", "", *score(ASTSMC(kappa=kappa))))
-        bang = ResidualAgentPolicy(BangOff(args.off, args.lead), residual_limit=args.limit)
-        bang.controller = ASTSMC(kappa=kappa)
+        bang = ResidualAgentPolicy(
+            BangOff(args.off, args.lead), residual_limit=args.limit, base_kappa=kappa, base_factory=astsmc_base
+        )
         rows.append(("  + bang-off residual", DECISION_PERIOD, args.limit, *score(bang)))
         for period, limit in (
             (DECISION_PERIOD, 3.0),
@@ -122,7 +131,13 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  {'policy':<34} {'decision [ms]':>13} {'limit [V]':>9} {'RMS [deg]':>10} {'TV(u) [V/s]':>12}")
     for name, period, limit, rms, tv in rows:
         print(f"  {name:<34} {period!s:>13} {limit!s:>9} {rms:10.3f} {tv:12.1f}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``astsmc-analysis residual-probe``; returns the exit status (:mod:`astsmc_eval.cli`)."""
+    return run(PROG, parser(), body, argv)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,8 +1,8 @@
 """Figures of a training run: the learning curve and ASTSMC against ASTSMC + residual.
 
-Run: ``python -m eval.training_figures RUN_DIR [--out DIR] [--seed SEED]`` (RUN_DIR: a run of
+Run: ``astsmc-analysis training-figures RUN_DIR [--out DIR] [--seed SEED]`` (RUN_DIR: a run of
 ``astsmc-train``, an ensemble's folder (``--seeds``), or a shipped model's folder, e.g.
-``astsmc_gym/models/residual-sac``). Writes ``learning_curve.png`` (validation RMS [deg] against
+``eval/shipped/residual-sac``). Writes ``learning_curve.png`` (validation RMS [deg] against
 agent decisions, from the run's ``validation.json``, one curve per member of an ensemble and the
 ensemble's own validation RMS, with the levels of ASTSMC (Table 1), of the base the residual was
 trained on when its adaptation gain differs, and of PID on the same validation suite drawn) and
@@ -12,7 +12,6 @@ and with the run's best agent, or the ensemble).
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 from typing import Any
@@ -20,16 +19,18 @@ from typing import Any
 import numpy as np
 import yaml
 
+from astsmc_baselines.smc import ASTSMC
+from astsmc_eval import cli
+from astsmc_eval.cli import Parser
+from astsmc_eval.ensemble import manifest_path, read_manifest
+from astsmc_eval.io import check_out_dir, write_with
+from astsmc_eval.policies import load_residual_agent, make_policy
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.params import N_JOINTS
 from astsmc_gym.per_joint import JointSharedAgent
 from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.suites import VALIDATION_SUITE, Suite, get_suite, load_suite
-from baselines.registry import load_residual_agent, make_policy
-from baselines.smc import ASTSMC
-from eval.ensemble import manifest_path, read_manifest
-from eval.io import write_with
 
 __all__ = ["learning_curve", "main", "tracking_comparison"]
 
@@ -78,7 +79,7 @@ def validation_episodes(run: Path) -> Suite:
 
 def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
     """Validation RMS against the agent's decisions in ``run``, with the levels of the reference
-    controllers of its agent ``policy`` (:func:`~baselines.registry.load_residual_agent`).
+    controllers of its agent ``policy`` (:func:`~astsmc_eval.policies.load_residual_agent`).
     """
     import matplotlib.pyplot as plt
 
@@ -142,23 +143,40 @@ def tracking_comparison(policy: ResidualAgentPolicy, path: Path, seed: int | Non
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Command line."""
-    import matplotlib
+PROG = "astsmc-analysis training-figures"
 
-    matplotlib.use("Agg")
-    p = argparse.ArgumentParser(description="Figures of a training run.")
+
+def parser() -> Parser:
+    """The tool's command line."""
+    p = Parser(prog=PROG, description="Figures of a training run.")
     p.add_argument("run", help="the run's folder (written by astsmc-train), or a shipped model's")
     p.add_argument("--out", help="output folder (default: the run's folder)")
     p.add_argument("--seed", type=int, help="randomized-test seed of the tracking figure (default: its first)")
-    args = p.parse_args(argv)
-    run = Path(args.run)
+    return p
+
+
+def body(args: Any) -> int:
+    """Write the two figures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    run_dir = Path(args.run)
+    if not run_dir.is_dir():
+        raise ValueError(f"run {str(run_dir)!r}: no such folder (expected a run of astsmc-train or a shipped model)")
+    check_out_dir(args.out or run_dir)
+    run = run_dir
     out = Path(args.out) if args.out else run
     policy = load_residual_agent(model_file(run))
     learning_curve(run, policy, out / "learning_curve.png")
     tracking_comparison(policy, out / "tracking_residual.png", args.seed)
     print(f"wrote {out / 'learning_curve.png'} and {out / 'tracking_residual.png'}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``astsmc-analysis training-figures``; returns the exit status (:mod:`astsmc_eval.cli`)."""
+    return cli.run(PROG, parser(), body, argv)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,17 +1,18 @@
-"""The built-in policies by name, and the policy specs the leaderboard accepts.
+"""The built-in policies by name, the policy specs the leaderboard accepts, and model loading.
 
 A policy spec is
 
 * a built-in name: ``stsmc``, ``astsmc``, ``astsmc-equal-slope``, ``astsmc-slow-adaptation``
-  (Table 1's gains, kappa = :data:`~baselines.smc.KAPPA_RAD`), ``pid``, ``smc``, ``zero``;
+  (Table 1's gains, kappa = :data:`~astsmc_baselines.smc.KAPPA_RAD`), ``pid``, ``smc``, ``zero``;
 * ``sb3:PATH.zip`` or ``sb3:PATH.zip:ALGO``: a trained stable-baselines3 model of the base
-  env (see :mod:`eval.models` for what loading one does and risks);
+  env (see :mod:`astsmc_eval.models` for what loading one does and risks);
 * ``residual:PATH.zip``: an agent trained on ``ThreeDofArmResidual-v0`` by ``astsmc-train``
   (its ``config.yml`` beside the zip gives the residual's settings), run on top of ASTSMC;
 * ``residual:PATH/ensemble.yml`` (or the folder holding it): an ensemble trained by
   ``astsmc-train --seeds ...``, acting with the mean of its members' actions
-  (:mod:`eval.ensemble`);
-* the shipped residual models by name (``astsmc_gym/models/NAME/``), e.g. ``residual-sac``;
+  (:mod:`astsmc_eval.ensemble`);
+* the shipped residual models by name (package data of this package, ``shipped/NAME/``,
+  found with :mod:`importlib.resources`), e.g. ``residual-sac``;
 * ``module:attribute``: any importable object with ``predict`` (or a class or factory that
   returns one; it is called with ``dt=`` when it accepts it).
 """
@@ -19,17 +20,26 @@ A policy spec is
 from __future__ import annotations
 
 import importlib
+import importlib.resources
 import inspect
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from astsmc_gym.params import DT
-from baselines.base import BatchedPolicy
-from baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy
-from baselines.smc import ASTSMC, KAPPA_RAD, STSMC
+import yaml
 
-__all__ = ["BUILTIN", "load_residual_agent", "make_policy", "policy_label", "shipped_models"]
+from astsmc_baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy
+from astsmc_baselines.residual import astsmc_base
+from astsmc_baselines.smc import ASTSMC, KAPPA_RAD, STSMC
+from astsmc_eval.ensemble import MANIFEST, MeanAgent, manifest_path, read_manifest
+from astsmc_eval.models import load_sb3_policy
+from astsmc_gym.params import DT
+from astsmc_gym.per_joint import JointSharedAgent
+from astsmc_gym.policy import BatchedPolicy
+from astsmc_gym.residual import ResidualAgentPolicy
+from astsmc_gym.residual_env import ResidualSettings, residual_settings
+
+__all__ = ["BUILTIN", "load_residual_agent", "make_policy", "needs_rl", "policy_label", "shipped_dir", "shipped_models"]
 
 #: factories of the built-in policies, given the control period [s]
 BUILTIN: dict[str, Callable[[float], BatchedPolicy]] = {
@@ -43,17 +53,23 @@ BUILTIN: dict[str, Callable[[float], BatchedPolicy]] = {
 }
 
 
-MODELS_DIR = Path(__file__).resolve().parents[1] / "astsmc_gym" / "models"
+def shipped_dir() -> Path:
+    """The folder of the shipped models (package data ``astsmc_eval/shipped``)."""
+    return Path(str(importlib.resources.files("astsmc_eval").joinpath("shipped")))
 
 
 def shipped_models() -> dict[str, Path]:
     """The residual models shipped with the package, by name: a folder's ``model.zip``, or
-    its ``ensemble.yml`` (:mod:`eval.ensemble`).
+    its ``ensemble.yml`` (:mod:`astsmc_eval.ensemble`).
     """
-    from eval.ensemble import MANIFEST
-
-    found = [*MODELS_DIR.glob("*/model.zip"), *MODELS_DIR.glob(f"*/{MANIFEST}")]
+    root = shipped_dir()
+    found = [*root.glob("*/model.zip"), *root.glob(f"*/{MANIFEST}")]
     return {p.parent.name: p for p in sorted(found)}
+
+
+def needs_rl(spec: str) -> bool:
+    """Whether the policy ``spec`` is a learned model (it needs the ``rl`` extra to load)."""
+    return spec.startswith(("sb3:", "residual:")) or spec in shipped_models()
 
 
 def policy_label(spec: str) -> str:
@@ -72,19 +88,17 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
 
     Reads ``config.yml`` beside the zip (plain YAML) for the decision period, the residual
     limit, whether ASTSMC runs underneath and whether the agent is a per-joint policy
-    (:mod:`astsmc_gym.per_joint`); the weights load as data (:mod:`eval.models`). ``path`` may
-    also be an ensemble's ``ensemble.yml`` or its folder (:mod:`eval.ensemble`): each member
+    (:mod:`astsmc_gym.per_joint`); the weights load as data (:mod:`astsmc_eval.models`). ``path`` may
+    also be an ensemble's ``ensemble.yml`` or its folder (:mod:`astsmc_eval.ensemble`): each member
     loads as above, they must share their residual settings, and the policy acts with the
     mean of their actions.
     """
-    from astsmc_gym.per_joint import JointSharedAgent
-    from astsmc_gym.residual import ResidualAgentPolicy
-    from eval.ensemble import MeanAgent, manifest_path, read_manifest
-
     manifest = manifest_path(path)
     if manifest is None:
         agent, settings, per_joint = _load_member(Path(path))
-        return ResidualAgentPolicy.from_settings(JointSharedAgent(agent) if per_joint else agent, settings, dt)
+        return ResidualAgentPolicy.from_settings(
+            JointSharedAgent(agent) if per_joint else agent, settings, dt, astsmc_base
+        )
     files = read_manifest(manifest)
     members = [_load_member(p) for p in files]
     _, first, per_joint = members[0]
@@ -96,18 +110,13 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
             msg = f"ensemble {str(manifest)!r}: member {str(p)!r} has other residual settings than the first"
             raise ValueError(f"{msg} ({', '.join(differ)})")
     agent = MeanAgent([a for a, _, _ in members])  # per joint: one mean over the members, split once
-    return ResidualAgentPolicy.from_settings(JointSharedAgent(agent) if per_joint else agent, first, dt)
+    return ResidualAgentPolicy.from_settings(JointSharedAgent(agent) if per_joint else agent, first, dt, astsmc_base)
 
 
 def _load_member(p: Path) -> tuple[Any, Any, bool]:
     """One trained residual model: (the SB3 model, its residual settings, whether it is a
     per-joint policy).
     """
-    import yaml
-
-    from astsmc_gym.residual_env import ResidualSettings, residual_settings
-    from eval.models import load_sb3_policy
-
     cfg_path = p.with_name("config.yml")
     if not cfg_path.is_file():
         raise ValueError(f"residual model {str(p)!r}: no config.yml beside it (written by astsmc-train)")
@@ -141,8 +150,6 @@ def make_policy(spec: str, dt: float = DT) -> Any:
     if spec.startswith("residual:"):
         return load_residual_agent(spec[len("residual:") :], dt)
     if spec.startswith("sb3:"):
-        from eval.models import load_sb3_policy
-
         rest = spec[4:]
         path, _, algo = rest.partition(".zip:")
         path = path + ".zip" if algo else rest

@@ -1,0 +1,1 @@
+"""Analysis tools, one module each, run as ``astsmc-analysis TOOL`` (:mod:`astsmc_eval.analysis.cli`)."""
