@@ -18,7 +18,7 @@ from astsmc_gym._jit import njit_noalias
 from astsmc_gym.params import ENVELOPE_DEG, N_JOINTS
 from astsmc_gym.plant import Discretization, PlantParams
 from astsmc_gym.references import ReferenceBatch
-from astsmc_gym.scenarios import Episode
+from astsmc_gym.scenarios import MAX_DELAY, Episode
 
 __all__ = ["OBS_BOUND", "OBS_LABELS", "OBS_SIZE", "REWARD_SCALE_DEG", "ArmBatch", "StepResult", "check_action"]
 
@@ -109,12 +109,25 @@ class ArmBatch:
         obs_noise: standard deviations of the measurement noise added to the observed angle
             [deg] and rate [deg/s]; ``(0, 0)`` is noise-free.
 
+    Each episode's sensing and actuation (:class:`~astsmc_gym.scenarios.Sensing`) adds its
+    own noise (the stds combine with ``obs_noise`` as sqrt(s1^2 + s2^2)), quantises the
+    measured angle, and delays and lags the command: the saturated command u[k] goes through
+    a delay line of d periods and the lag v[k] = alpha v[k-1] + (1 - alpha) u[k - d], and v is
+    held over the period. With every episode ideal none of this runs, and the bits are those
+    of the plain batch.
     """
 
     def __init__(self, n: int, dt: float, u_max: float, obs_noise: tuple[float, float] = (0.0, 0.0)) -> None:
         self.n, self.dt, self.u_max = n, float(dt), float(u_max)
         self.noise = np.repeat(np.asarray(obs_noise, dtype=float), N_JOINTS)  # (6,)
+        self._noise_std = np.tile(self.noise, (n, 1))  # per episode: angle and rate stds, (n, 6)
         self._noisy = bool(self.noise.any())
+        self._quant = np.zeros((n, N_JOINTS))  # encoder step [deg] per episode and joint
+        self._delay = np.zeros((n, N_JOINTS), dtype=np.int64)  # input delay [periods]
+        self._alpha = np.zeros((n, N_JOINTS))  # the lag's exp(-dt / T)
+        self._history = np.zeros((MAX_DELAY + 1, n, N_JOINTS))  # saturated commands, a ring by period
+        self._applied = np.zeros((n, N_JOINTS))  # the lag's output [V]
+        self._quantized = self._actuated = False
         #: theta [deg], theta_d [deg/s], sin and cos of the vibration's phase; (4, n, 3)
         self.state = np.zeros((4, n, N_JOINTS))
         self.state[3] = 1.0
@@ -186,11 +199,39 @@ class ArmBatch:
         self.origin[rows] = self.now
         self.ref.load(rows, [e.reference for e in episodes], theta0, self.now)
         self.ref.update(self.now, self.ref_buf)
+        self._load_sensing(rows, episodes)
         for r, s in zip(rows, noise_seeds, strict=True):
-            self._noise_rngs[r] = np.random.default_rng(s) if self._noisy else None
+            self._noise_rngs[r] = np.random.default_rng(s) if self._noise_std[r].any() else None
         f = plant.perturbation(new, 0.0, self.state[1, rows])
         obs = _assemble(self.ref_buf[rows], self.state[0, rows], self.state[1, rows])
         return self._add_noise(obs, rows), f
+
+    def _load_sensing(self, rows: np.ndarray, episodes: list[Episode]) -> None:
+        """Each new episode's noise stds, encoder step, delay and lag; a clean delay line."""
+        for r, e in zip(rows, episodes, strict=True):
+            s = e.sensing
+            extra = np.concatenate((s.noise_angle, s.noise_rate))
+            self._noise_std[r] = np.where(extra == 0.0, self.noise, np.hypot(self.noise, extra))
+            self._quant[r] = s.quantization
+            self._delay[r] = s.delay
+            lag_s = s.lag * 1e-3
+            self._alpha[r] = np.where(lag_s > 0.0, np.exp(-self.dt / np.where(lag_s > 0.0, lag_s, 1.0)), 0.0)
+        self._history[:, rows] = 0.0
+        self._applied[rows] = 0.0
+        self._noisy = bool(self._noise_std.any())
+        self._quantized = bool(self._quant.any())
+        self._actuated = bool(self._delay.any() or self._alpha.any())
+
+    def _actuate(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The saturated command [V] and the voltage that reaches the motor after the delay
+        line and the lag, both ``(n, 3)`` float64 (see the class docstring).
+        """
+        u = np.clip(action.astype(np.float64), -self.u_max, self.u_max)
+        size = self._history.shape[0]
+        self._history[self.now % size] = u
+        delayed = np.take_along_axis(self._history, ((self.now - self._delay) % size)[None], axis=0)[0]
+        self._applied = self._alpha * self._applied + (1.0 - self._alpha) * delayed
+        return u, self._applied
 
     def error(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
         """Tracking error theta_ref - theta from the true state [deg], ``(len(rows), 3)``."""
@@ -209,22 +250,34 @@ class ArmBatch:
         """Advance every episode by one period under ``action`` [V], shape ``(n, 3)``, already
         validated by :func:`check_action`; values beyond +-u_max are saturated.
         """
+        extra = None
+        if self._actuated:
+            command, applied = self._actuate(action)
+            action = applied
         self.now += 1
         self.ref.update(self.now, self.ref_buf)  # the references at the period's end
         obs, out, flags, u, f = _period(
             *self._rows, action.reshape(-1), self._k, self.u_max, self.ref_buf, self.now, self._meta, self.dt
         )
         error, reward, time, failed, truncated = out[:, 0:3], out[:, 3], out[:, 4], flags[:, 0], flags[:, 1]
-        if self._noisy:
+        if self._actuated:  # u is what the controller commanded; the motor got u_applied
+            extra = {"u_applied": u}
+            u = command
+        if self._noisy or self._quantized:
             obs = self._add_noise(obs, np.arange(self.n))
-        return StepResult(obs, reward, failed, truncated, time, error, u, f)
+        return StepResult(obs, reward, failed, truncated, time, error, u, f, extra)
 
     def _add_noise(self, obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The measured observation: noise on angle and rate, then the encoder's quantisation."""
         if self._noisy:
             for i, r in enumerate(rows):
                 rng = self._noise_rngs[r]
                 if rng is not None:
-                    obs[i, 9:15] += (rng.standard_normal(6) * self.noise).astype(np.float32)
+                    obs[i, 9:15] += (rng.standard_normal(6) * self._noise_std[r]).astype(np.float32)
+        if self._quantized:
+            q = self._quant[rows]
+            angle = obs[:, 9:12].astype(np.float64)
+            obs[:, 9:12] = np.where(q > 0.0, q * np.round(angle / np.where(q > 0.0, q, 1.0)), angle)
         return obs
 
 

@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from astsmc_gym.core import OBS_BOUND, OBS_SIZE, ArmBatch, check_action
 from astsmc_gym.params import DT, N_JOINTS, U_MAX
-from astsmc_gym.scenarios import Scenario, resolve_scenario
+from astsmc_gym.scenarios import Scenario, draw_episode, resolve_scenario
 
 __all__ = ["ThreeDofArmEnv", "episode_scenario", "parse_noise"]
 
@@ -110,7 +110,11 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Info
     ``time`` [s] of the observation; ``error`` theta_ref - theta [deg] (true state); ``u`` the
     applied voltage over the period just simulated [V]; ``f`` the perturbation f_i at that
-    period's start [deg/s^2]; ``b`` the episode's true b_i [1/s]; ``failure``.
+    period's start [deg/s^2]; ``b`` the episode's true b_i [1/s]; ``failure``; at reset,
+    ``params``: the episode's true parameters (privileged information, for oracles and
+    asymmetric critics: a dict of per-joint arrays, :meth:`astsmc_gym.scenarios.Episode.params`).
+    With an input delay or an actuator lag, ``u`` is the saturated command of the period and
+    ``u_applied`` the voltage that reached the motor.
 
     ## Arguments
     * ``scenario``: preset name (``"randomized"`` default, ``"paper-nominal"``,
@@ -145,6 +149,7 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space, self.observation_space = self._spaces()
         self._batch = self._make_batch(1)
         self._b = np.zeros(N_JOINTS)
+        self._params: dict[str, np.ndarray] = {}  #: the episode's true parameters (privileged)
         self._renderer: Any = None
 
     def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
@@ -165,13 +170,16 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         """Start an episode; ``options`` may override the scenario for this episode."""
         super().reset(seed=seed)
         scenario = episode_scenario(self.scenario, options)
-        episode = scenario.sample(self.np_random, self.dt)
-        noise_seed = int(self.np_random.integers(2**63))
+        episode, noise_seed = draw_episode(scenario, self.np_random, self.dt)
         obs, f = self._batch.load(_ROW0, [episode], [noise_seed], [round(scenario.duration / self.dt)])
         self._b = episode.plant.b[0].copy()
         self._b.setflags(write=False)
+        self._params = episode.params()
+        for v in self._params.values():
+            v.setflags(write=False)
         err = self._batch.error(_ROW0)[0]
         info = {"time": 0.0, "error": err, "u": np.zeros(N_JOINTS), "f": f[0], "b": self._b.copy(), "failure": False}
+        info["params"] = {k: v.copy() for k, v in self._params.items()}
         if self.render_mode == "human":
             self.render()
         return obs[0], info

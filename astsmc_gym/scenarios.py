@@ -37,9 +37,12 @@ from astsmc_gym.plant import PlantParams
 from astsmc_gym.references import ReferenceRow, ReferenceSpec
 
 __all__ = [
+    "MAX_DELAY",
     "PRESETS",
     "Episode",
     "Scenario",
+    "Sensing",
+    "draw_episode",
     "get_scenario",
     "load_scenario",
     "resolve_scenario",
@@ -56,6 +59,44 @@ _PARAM_FIELDS = (
     "friction",
     "theta0",
 )
+#: sensing and actuation fields, drawn from their own stream (see :meth:`Scenario.sample_sensing`)
+_SENSING_FIELDS = ("noise_angle", "noise_rate", "quantization", "delay", "lag")
+MAX_DELAY = 20  #: largest input delay a scenario may draw [control periods]
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """One episode's sensing and actuation, arrays of shape ``(3,)`` (all zero: ideal).
+
+    Attributes:
+        noise_angle: std of the Gaussian noise on the measured angle [deg].
+        noise_rate: std of the Gaussian noise on the measured rate [deg/s].
+        quantization: encoder step of the measured angle [deg] (0: none); the measured angle
+            is ``q * round((theta + noise) / q)``.
+        delay: input delay [control periods], integers: the voltage applied in period k is the
+            command of period k - d (zero volts before the episode's start).
+        lag: time constant T of the actuator's first-order lag [ms] (0: none): the applied
+            voltage is ``v[k] = alpha v[k-1] + (1 - alpha) u[k - d]``, ``alpha = exp(-dt / T)``,
+            held over the period, v = 0 at the start.
+
+    """
+
+    noise_angle: np.ndarray
+    noise_rate: np.ndarray
+    quantization: np.ndarray
+    delay: np.ndarray
+    lag: np.ndarray
+
+    @classmethod
+    def ideal(cls) -> Sensing:
+        """No noise, no quantisation, no delay, no lag."""
+        z = np.zeros(3)
+        return cls(z, z, z, np.zeros(3, dtype=np.int64), z)
+
+    @property
+    def is_ideal(self) -> bool:
+        """Whether every entry is zero."""
+        return not any(np.any(getattr(self, f.name)) for f in fields(self))
 
 
 @dataclass(frozen=True)
@@ -72,6 +113,18 @@ class Episode:
     plant: PlantParams
     theta0: np.ndarray
     reference: ReferenceRow
+    sensing: Sensing = field(default_factory=Sensing.ideal)
+
+    def params(self) -> dict[str, np.ndarray]:
+        """The episode's true parameters, per joint ``(3,)`` (privileged information: what an
+        oracle or an asymmetric critic may use; ordinary policies never see it): the plant's
+        ``a, b, c, rho, vibration_amp, vibration_freq, vibration_phase, friction,
+        friction_width`` and the sensing's ``noise_angle, noise_rate, quantization, delay,
+        lag`` (units as in :class:`Scenario`).
+        """
+        out = {f.name: np.asarray(getattr(self.plant, f.name))[0].copy() for f in fields(self.plant)}
+        out.update({f.name: np.asarray(getattr(self.sensing, f.name)).copy() for f in fields(self.sensing)})
+        return out
 
 
 @dataclass(frozen=True)
@@ -93,7 +146,18 @@ class Scenario:
         reference: how the reference is drawn (:class:`ReferenceSpec` or a mapping).
         duration: episode length the reference is drawn for [s] (the time limit itself is
             the env's ``max_episode_steps``).
+        noise_angle: std of the measurement noise on the angle [deg] (>= 0), added to the
+            env's ``obs_noise`` (the two stds combine as sqrt(s1^2 + s2^2)).
+        noise_rate: std of the measurement noise on the rate [deg/s] (>= 0), likewise.
+        quantization: encoder step of the measured angle [deg] (>= 0; 0: none).
+        delay: input delay [control periods], per joint: the integer part of the draw, so
+            ``{low: 0, high: 3}`` gives 0, 1 or 2 with equal odds (0 <= delay < MAX_DELAY + 1).
+        lag: time constant of the actuator's first-order lag [ms] (>= 0; 0: none).
 
+    The plant, start and reference are drawn from the env's generator; the sensing and
+    actuation fields from a stream of their own (:meth:`sample_sensing`), so adding them to a
+    scenario leaves every other draw, and the measurement noise's sequence, unchanged. The
+    metric always uses the true state.
     """
 
     name: str = "custom"
@@ -109,11 +173,16 @@ class Scenario:
     theta0: Param = field(default_factory=lambda: Param.fixed(0.0))
     reference: ReferenceSpec = field(default_factory=ReferenceSpec)
     duration: float = 10.0
+    noise_angle: Param = field(default_factory=lambda: Param.fixed(0.0))
+    noise_rate: Param = field(default_factory=lambda: Param.fixed(0.0))
+    quantization: Param = field(default_factory=lambda: Param.fixed(0.0))
+    delay: Param = field(default_factory=lambda: Param.fixed(0.0))
+    lag: Param = field(default_factory=lambda: Param.fixed(0.0))
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str):
             raise ValueError(f"name: expected a string, got {self.name!r}")
-        for name in _PARAM_FIELDS:
+        for name in (*_PARAM_FIELDS, *_SENSING_FIELDS):
             object.__setattr__(self, name, Param.parse(getattr(self, name), name))
         object.__setattr__(self, "reference", ReferenceSpec.from_data(self.reference))
         for name in ("friction_width", "duration"):
@@ -132,6 +201,18 @@ class Scenario:
         self.vibration_freq.check("vibration_freq [Hz]", min_value=0.0)
         self.friction.check("friction [deg/s^2]", min_value=0.0)
         self.theta0.check("theta0 [deg]", min_value=-ENVELOPE_DEG, max_value=ENVELOPE_DEG)
+        self.noise_angle.check("noise_angle [deg]", min_value=0.0, max_value=ENVELOPE_DEG)
+        self.noise_rate.check("noise_rate [deg/s]", min_value=0.0, max_value=1e6)
+        self.quantization.check("quantization [deg]", min_value=0.0, max_value=ENVELOPE_DEG)
+        self.delay.check("delay [periods]", min_value=0.0, max_value=MAX_DELAY + 1.0, strict=False)
+        if np.any(self.delay.high >= MAX_DELAY + 1) or np.any(
+            (self.delay.low == self.delay.high) & (self.delay.low != np.floor(self.delay.low))
+        ):
+            raise ValueError(
+                f"delay [periods]: expected whole periods in [0, {MAX_DELAY}] (or a range {{low, high}} below "
+                f"{MAX_DELAY + 1}), got {self.delay.describe()}"
+            )
+        self.lag.check("lag [ms]", min_value=0.0, max_value=1e4)
 
     @classmethod
     def field_names(cls) -> list[str]:
@@ -180,6 +261,30 @@ class Scenario:
         theta0 = v.pop("theta0")[0]
         plant = PlantParams(**v, friction_width=np.full((1, 3), self.friction_width))
         return Episode(plant=plant, theta0=theta0, reference=self.reference.sample(rng, self.duration, dt))
+
+    def sample_sensing(self, noise_seed: int) -> Sensing:
+        """Draw the episode's sensing and actuation from their own stream, seeded by the
+        episode's noise seed; draw order noise_angle, noise_rate, quantization, delay, lag.
+        """
+        if not any(np.any(getattr(self, n).high) for n in _SENSING_FIELDS):  # all fixed at 0: ideal
+            return Sensing.ideal()
+        rng = np.random.default_rng([_SENSING_STREAM, noise_seed])
+        v = {name: getattr(self, name).sample(rng) for name in _SENSING_FIELDS}
+        v["delay"] = np.floor(v["delay"]).astype(np.int64)
+        return Sensing(**v)
+
+
+_SENSING_STREAM = 1  #: first word of the sensing stream's seed (the noise itself uses the bare seed)
+
+
+def draw_episode(scenario: Scenario, rng: np.random.Generator, dt: float) -> tuple[Episode, int]:
+    """One episode of ``scenario`` from the env's generator ``rng``: the episode (with its
+    sensing) and the seed of its measurement noise, in the fixed draw order (plant, start,
+    reference, then the noise seed). Both envs draw through here.
+    """
+    episode = scenario.sample(rng, dt)
+    noise_seed = int(rng.integers(2**63))
+    return replace(episode, sensing=scenario.sample_sensing(noise_seed)), noise_seed
 
 
 def _randomized() -> Scenario:

@@ -15,7 +15,7 @@ from gymnasium.vector.utils import batch_space
 from astsmc_gym.core import OBS_BOUND, OBS_SIZE, ArmBatch, check_action
 from astsmc_gym.env import check_settings, episode_scenario, parse_noise
 from astsmc_gym.params import DT, N_JOINTS, U_MAX
-from astsmc_gym.scenarios import Scenario, resolve_scenario
+from astsmc_gym.scenarios import Scenario, draw_episode, resolve_scenario
 
 __all__ = ["ThreeDofArmVectorEnv"]
 
@@ -34,7 +34,10 @@ class ThreeDofArmVectorEnv(VectorEnv):
     periods, whichever comes first.
 
     ``info`` holds arrays over the sub-envs (each with gymnasium's ``_key`` mask): ``time`` [s],
-    ``error`` [deg], ``u`` [V], ``f`` [deg/s^2], ``b`` [1/s], ``failure``. Arguments are those of
+    ``error`` [deg], ``u`` [V], ``f`` [deg/s^2], ``b`` [1/s], ``failure``, and ``u_applied`` [V]
+    with a delay or a lag; at a reset, and in a step where sub-envs started new episodes,
+    ``params``: the true parameters (privileged) of every sub-env, a dict of ``(num_envs, 3)``
+    arrays, its mask the sub-envs that started (see the scalar env). Arguments are those of
     :class:`~astsmc_gym.env.ThreeDofArmEnv` plus ``num_envs`` and ``max_episode_steps``.
     ``reset(options=...)`` accepts the scalar env's options (they apply to the sub-envs being
     reset, for that episode) and gymnasium's ``reset_mask``.
@@ -72,6 +75,7 @@ class ThreeDofArmVectorEnv(VectorEnv):
         self._batch = self._make_batch(self.num_envs)
         self._rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._b = np.zeros((self.num_envs, N_JOINTS))
+        self._params: dict[str, np.ndarray] = {}  #: each sub-env's true parameters (privileged)
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
         self._mask = np.ones(self.num_envs, dtype=bool)
         self._started = False
@@ -111,9 +115,9 @@ class ThreeDofArmVectorEnv(VectorEnv):
         scenario = episode_scenario(self.scenario, options)
         episodes, noise_seeds = [], []
         for r in rows:
-            rng = self._rngs[r]
-            episodes.append(scenario.sample(rng, self.dt))
-            noise_seeds.append(int(rng.integers(2**63)))
+            episode, noise_seed = draw_episode(scenario, self._rngs[r], self.dt)
+            episodes.append(episode)
+            noise_seeds.append(noise_seed)
         steps = round(scenario.duration / self.dt)
         cap = self._max_periods()
         limit = steps if cap is None else min(steps, cap)
@@ -122,6 +126,13 @@ class ThreeDofArmVectorEnv(VectorEnv):
         b[rows] = np.concatenate([e.plant.b for e in episodes])
         b.setflags(write=False)
         self._b = b
+        params = {k: v.copy() for k, v in self._params.items()}  # new arrays, as for b
+        for r, e in zip(rows, episodes, strict=True):
+            for k, v in e.params().items():
+                params.setdefault(k, np.zeros((self.num_envs, N_JOINTS), dtype=v.dtype))[r] = v
+        for v in params.values():
+            v.setflags(write=False)
+        self._params = params
         return obs, f
 
     def reset(
@@ -150,6 +161,7 @@ class ThreeDofArmVectorEnv(VectorEnv):
         info = self._info(
             self._batch.error(), np.zeros((self.num_envs, N_JOINTS)), f, np.zeros(self.num_envs, dtype=bool)
         )
+        info["params"], info["_params"] = self._params, mask.copy()
         return obs, info
 
     # ------------------------------------------------------------------ stepping
@@ -176,9 +188,12 @@ class ThreeDofArmVectorEnv(VectorEnv):
             error[rows] = self._batch.error(rows)
             u[rows] = 0.0
             f[rows] = f_rows
+        started = self._prev_done.copy()
         self._prev_done = terminated | truncated
         self._last_obs = obs
         info = self._info(error, u, f, terminated)
+        if started.any():  # the true parameters of the episodes that started in this step
+            info["params"], info["_params"] = self._params, started
         for k, v in extra.items():
             info[k], info[f"_{k}"] = v, self._mask
         return obs, reward, terminated, truncated, info

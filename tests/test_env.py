@@ -37,7 +37,12 @@ def assert_same(a, b):
         assert r1 == r2 and te1 == te2 and tr1 == tr2
         assert i1.keys() == i2.keys()
         for k in i1:
-            np.testing.assert_array_equal(i1[k], i2[k])
+            if isinstance(i1[k], dict):  # info["params"]
+                assert i1[k].keys() == i2[k].keys()
+                for name in i1[k]:
+                    np.testing.assert_array_equal(i1[k][name], i2[k][name])
+            else:
+                np.testing.assert_array_equal(i1[k], i2[k])
 
 
 # ---------------------------------------------------------------- registration and checkers
@@ -90,8 +95,10 @@ def test_spaces_and_info():
     assert env.action_space == gym.spaces.Box(-U_MAX, U_MAX, (3,), np.float32)
     assert env.observation_space.shape == (15,) and env.observation_space.dtype == np.float32
     obs, info = env.reset(seed=3)
-    assert set(info) == {"time", "error", "u", "f", "b", "failure"}
+    assert set(info) == {"time", "error", "u", "f", "b", "failure", "params"}
+    np.testing.assert_array_equal(info["params"]["b"], info["b"])
     obs2, reward, _term, _trunc, info2 = env.step(np.array([20.0, -20.0, 1.0], dtype=np.float32))
+    assert set(info2) == {"time", "error", "u", "f", "b", "failure"}
     np.testing.assert_array_equal(info2["u"], [U_MAX, -U_MAX, 1.0])  # saturated, not an error
     assert info2["time"] == pytest.approx(1e-3)
     np.testing.assert_array_equal(info2["b"], info["b"])
