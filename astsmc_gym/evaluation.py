@@ -91,7 +91,10 @@ def rollout(
     """Run ``policy`` on one episode per seed of ``scenario``, all at once.
 
     Args:
-        policy: a batched policy (``predict`` as in stable-baselines3).
+        policy: a batched policy (``predict`` as in stable-baselines3). A policy with
+            ``privileged = True`` (an oracle) also gets each episode's true parameters,
+            ``policy.set_episode_params(rows, info["params"])``, before its first action;
+            no other policy sees them.
         scenario: preset name, path, mapping or :class:`Scenario`.
         seeds: one seed per episode (the episode's draw is the env's for that seed).
         dt: control period [s].
@@ -114,6 +117,8 @@ def rollout(
         num_envs=n, scenario=scen, dt=dt, u_max=u_max, obs_noise=obs_noise, max_episode_steps=None
     )
     obs, info = env.reset(seed=seeds)
+    if getattr(policy, "privileged", False):  # an oracle: it asks for the episodes' true parameters
+        policy.set_episode_params(np.arange(n), info["params"])
     b = np.array(info["b"], dtype=np.float64)
     error = np.empty((n, periods, 3))
     u = np.empty((n, periods, 3))

@@ -49,6 +49,7 @@ from dataclasses import dataclass, fields
 import numba
 import numpy as np
 import scipy.linalg
+from threadpoolctl import ThreadpoolController
 
 from astsmc_gym._jit import njit_noalias
 
@@ -108,6 +109,16 @@ class PlantParams:
     def stack(cls, rows: list[PlantParams]) -> PlantParams:
         """Concatenate batches along the episode axis."""
         return cls(**{f.name: np.concatenate([getattr(r, f.name) for r in rows]) for f in fields(cls)})
+
+
+_BLAS: list[ThreadpoolController] = []
+
+
+def _blas() -> ThreadpoolController:
+    """The process's BLAS thread pools, inspected once (a limit then costs about 10 us)."""
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0]
 
 
 def perturbation(p: PlantParams, t: np.ndarray | float, theta_d: np.ndarray) -> np.ndarray:
@@ -203,7 +214,11 @@ class Discretization:
         m[..., 2, 3] = omega
         m[..., 3, 2] = -omega
         m[..., 4, 5] = 1.0
-        e = scipy.linalg.expm(m * dt)  # per-matrix algorithm: batch size does not change bits
+        # per-matrix algorithm: batch size does not change bits. One BLAS thread: a 6x6 product
+        # gains nothing from threads, and on a loaded machine their hand-offs made 300 of these
+        # take 3.5 s instead of 4.5 ms (measured on the project's 2-core machine)
+        with _blas().limit(limits=1, user_api="blas"):
+            e = scipy.linalg.expm(m * dt)
         rows = {
             "p00": e[..., 0, 0],
             "p01": e[..., 0, 1],

@@ -12,6 +12,10 @@ Three kinds, all of one piecewise form per joint (so a batch may mix them):
   the first move starts from the initial angle theta_0.
 * ``"sine"``: theta_ref = offset + amplitude sin(2 pi f t + phase) [deg], with its exact
   rate [deg/s] and acceleration [deg/s^2].
+
+A scenario's reference may also be a mixture, ``{any_of: [spec, spec, ...]}``
+(:class:`ReferenceMix`): each episode draws one of the specs with equal odds, then its
+reference from it.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import numpy as np
 from astsmc_gym.params import ENVELOPE_DEG, N_JOINTS
 from astsmc_gym.params_dist import Param
 
-__all__ = ["REFERENCE_KINDS", "ReferenceBatch", "ReferenceRow", "ReferenceSpec"]
+__all__ = ["REFERENCE_KINDS", "ReferenceBatch", "ReferenceMix", "ReferenceRow", "ReferenceSpec"]
 
 REFERENCE_KINDS = ("steps", "min-jerk", "sine")
 _NEVER = 2**62  # a period index no episode reaches
@@ -88,12 +92,25 @@ class ReferenceSpec:
         self.frequency.check("reference.frequency [Hz]", min_value=0.0)
 
     @classmethod
-    def from_data(cls, data: Mapping[str, Any] | ReferenceSpec, base: ReferenceSpec | None = None) -> ReferenceSpec:
-        """Build from a mapping (fields as keys), starting from ``base`` (default: the defaults)."""
-        if isinstance(data, ReferenceSpec):
+    def from_data(
+        cls, data: Mapping[str, Any] | ReferenceSpec | ReferenceMix, base: ReferenceSpec | ReferenceMix | None = None
+    ) -> ReferenceSpec | ReferenceMix:
+        """Build from a mapping (fields as keys), starting from ``base`` (default: the defaults).
+
+        ``{any_of: [mapping, ...]}`` builds a :class:`ReferenceMix` (each from the defaults);
+        fields given over a mixture ``base`` change every spec of the mixture.
+        """
+        if isinstance(data, ReferenceSpec | ReferenceMix):
             return data
         if not isinstance(data, Mapping):
             raise ValueError(f"reference: expected a mapping of reference fields, got {data!r}")
+        if "any_of" in data:
+            specs = data["any_of"]
+            if len(data) != 1 or not isinstance(specs, list | tuple) or not specs:
+                raise ValueError(f"reference: expected {{any_of: [reference, ...]}} alone, got {dict(data)!r}")
+            return ReferenceMix(tuple(cls.from_data(s) for s in specs))
+        if isinstance(base, ReferenceMix):
+            return ReferenceMix(tuple(cls.from_data(data, s) for s in base.specs))
         valid = [f.name for f in fields(cls)]
         unknown = sorted(set(map(str, data)) - set(valid))
         if unknown:
@@ -141,6 +158,33 @@ class ReferenceSpec:
             omega=zeros.copy(),
             phase=zeros.copy(),
         )
+
+
+@dataclass(frozen=True)
+class ReferenceMix:
+    """A mixture of reference specs: each episode draws one with equal odds (one uniform),
+    then its reference from that spec.
+    """
+
+    specs: tuple[ReferenceSpec, ...]
+
+    def __post_init__(self) -> None:
+        if not self.specs or not all(isinstance(s, ReferenceSpec) for s in self.specs):
+            raise ValueError(f"reference.any_of: expected one or more references, got {self.specs!r}")
+
+    @property
+    def kind(self) -> str:
+        """``"mixed"`` (the kinds of the specs vary by episode)."""
+        return "mixed"
+
+    def to_data(self) -> dict[str, Any]:
+        """JSON/YAML-serialisable form, ``{"any_of": [...]}``."""
+        return {"any_of": [s.to_data() for s in self.specs]}
+
+    def sample(self, rng: np.random.Generator, duration: float, dt: float) -> ReferenceRow:
+        """Pick a spec (one uniform), then draw from it."""
+        k = len(self.specs)
+        return self.specs[min(int(rng.random() * k), k - 1)].sample(rng, duration, dt)
 
 
 @dataclass(frozen=True)

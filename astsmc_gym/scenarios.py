@@ -17,6 +17,15 @@ randomized     b ~ U[1.2 b_pert, 0.8 b_nom]; rho ~ U[-0.15, 0.15]; A ~ U[0, 0.1 
                steps to targets ~ U[-30, 30], each held ~ U[1, 3]
 ood            |b| ~ U[1.2, 1.6] |b_pert| or U[0.5, 0.8] |b_nom| (equal odds, per joint);
                nu ~ U[5, 15]; A ~ U[0, 0.2 a]; targets ~ U[-45, 45]; the rest as randomized
+tracking       the randomized plant and perturbation, theta_0 = 0, and a smooth reference within
+               the actuator's reach (equal odds): min-jerk moves of 2 s to targets ~ U[-20, 20],
+               each held ~ U[2.5, 4], or per joint a sine of amplitude ~ U[5, 15] and frequency
+               ~ U[0.1, 0.4] from 0 (peak rates below 38 deg/s: joint 1 at its most damped
+               b (1 + rho) = -69 1/s needs 7.4 V for them)
+realistic      tracking's plant, with steps to ~ U[-20, 20] held ~ U[1, 3] as a third reference
+               kind, and a real arm's sensing and actuation: input gain a ~ U[0.8, 1.2] a_paper,
+               angle noise ~ U[0, 0.02] deg on an encoder of 0.01 deg, rate noise ~ U[0, 2]
+               deg/s, a delay of 0, 1 or 2 periods and an actuator lag ~ U[0.5, 3] ms
 ============== ===================================================================================
 """
 
@@ -34,7 +43,7 @@ from astsmc_gym.datafiles import read_data_file
 from astsmc_gym.params import B_NOMINAL, B_PERTURBED, ENVELOPE_DEG, A, C
 from astsmc_gym.params_dist import Param
 from astsmc_gym.plant import PlantParams
-from astsmc_gym.references import ReferenceRow, ReferenceSpec
+from astsmc_gym.references import ReferenceMix, ReferenceRow, ReferenceSpec
 
 __all__ = [
     "MAX_DELAY",
@@ -143,7 +152,8 @@ class Scenario:
         friction: F_i of the smoothed Coulomb friction -F_i tanh(theta_d / v_F) [deg/s^2] (>= 0).
         friction_width: v_F [deg/s] (> 0).
         theta0: initial angle [deg]; the arm starts at rest.
-        reference: how the reference is drawn (:class:`ReferenceSpec` or a mapping).
+        reference: how the reference is drawn (:class:`ReferenceSpec`, a mixture
+            :class:`~astsmc_gym.references.ReferenceMix`, or a mapping).
         duration: episode length the reference is drawn for [s] (the time limit itself is
             the env's ``max_episode_steps``).
         noise_angle: std of the measurement noise on the angle [deg] (>= 0), added to the
@@ -171,7 +181,7 @@ class Scenario:
     friction: Param = field(default_factory=lambda: Param.fixed(0.0))
     friction_width: float = 1.0
     theta0: Param = field(default_factory=lambda: Param.fixed(0.0))
-    reference: ReferenceSpec = field(default_factory=ReferenceSpec)
+    reference: ReferenceSpec | ReferenceMix = field(default_factory=ReferenceSpec)
     duration: float = 10.0
     noise_angle: Param = field(default_factory=lambda: Param.fixed(0.0))
     noise_rate: Param = field(default_factory=lambda: Param.fixed(0.0))
@@ -248,7 +258,7 @@ class Scenario:
         out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
-            out[f.name] = v.to_data() if isinstance(v, Param | ReferenceSpec) else v
+            out[f.name] = v.to_data() if isinstance(v, Param | ReferenceSpec | ReferenceMix) else v
         return out
 
     def sample(self, rng: np.random.Generator, dt: float) -> Episode:
@@ -327,6 +337,35 @@ PRESETS: dict[str, Scenario] = {
         reference={"target": {"low": -45.0, "high": 45.0}},
     ),
 }
+
+
+_MIN_JERK = {
+    "kind": "min-jerk",
+    "target": {"low": -20.0, "high": 20.0},
+    "hold": {"low": 2.5, "high": 4.0},
+    "move_time": 2.0,
+}
+_SINE = {
+    "kind": "sine",
+    "offset": 0.0,
+    "amplitude": {"low": 5.0, "high": 15.0},
+    "frequency": {"low": 0.1, "high": 0.4},
+    "phase": 0.0,
+}
+_STEPS = {"kind": "steps", "target": {"low": -20.0, "high": 20.0}, "hold": {"low": 1.0, "high": 3.0}}
+PRESETS["tracking"] = PRESETS["randomized"].override(
+    name="tracking", theta0=0.0, reference={"any_of": [_MIN_JERK, _SINE]}
+)
+PRESETS["realistic"] = PRESETS["tracking"].override(
+    name="realistic",
+    reference={"any_of": [_MIN_JERK, _SINE, _STEPS]},
+    a={"low": 0.8 * A, "high": 1.2 * A},
+    noise_angle={"low": 0.0, "high": 0.02},
+    quantization=0.01,
+    noise_rate={"low": 0.0, "high": 2.0},
+    delay={"low": 0.0, "high": 3.0},
+    lag={"low": 0.5, "high": 3.0},
+)
 
 
 def get_scenario(name: str) -> Scenario:

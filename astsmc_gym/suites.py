@@ -7,6 +7,13 @@ A suite is a YAML or JSON file (data, not code)::
     overrides: {duration: 10.0}   # optional: scenario fields changed for every episode
     seeds: {start: 1000000, count: 100}   # or a list of seeds
     episodes: 100                 # optional: use only the first N seeds
+    dt: 0.001                     # optional env settings: control period [s],
+    u_max: 10.0                   #   actuator saturation [V],
+    obs_noise: [0.0, 0.0]         #   measurement noise std (angle [deg], rate [deg/s])
+    tv_budget: {max: 30.0, reason: "3 x ASTSMC's TV(u) on this suite"}   # optional [V/s]
+
+A row whose mean TV(u) (the total variation of the command per second) exceeds the suite's
+``tv_budget`` is marked on the leaderboard and ranked after every row within it.
 
 The shipped suites (``paper-nominal``, ``paper-perturbed``, ``randomized-test``, ``ood``) live in
 ``astsmc_gym/suites/``. Their seeds are **test seeds**: every seed at or above
@@ -18,11 +25,13 @@ The shipped suites (``paper-nominal``, ``paper-perturbed``, ``randomized-test``,
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from astsmc_gym.datafiles import read_data_file
+from astsmc_gym.env import check_settings, parse_noise
+from astsmc_gym.params import DT, U_MAX
 from astsmc_gym.scenarios import Scenario, resolve_scenario
 
 __all__ = [
@@ -31,6 +40,7 @@ __all__ = [
     "TRAIN_SEEDS",
     "VALIDATION_SEEDS",
     "VALIDATION_SUITE",
+    "VALIDATION_TWINS",
     "Suite",
     "check_training_seeds",
     "get_suite",
@@ -41,7 +51,7 @@ SUITE_DIR = Path(__file__).with_name("suites")
 FIRST_TEST_SEED = 1_000_000  #: seeds from here on are reserved for the test suites
 TRAIN_SEEDS = range(0, 900_000)  #: seeds training episodes are drawn from
 VALIDATION_SEEDS = range(900_000, FIRST_TEST_SEED)  #: seeds of validation suites
-_KEYS = ("name", "scenario", "overrides", "seeds", "episodes")
+_KEYS = ("name", "scenario", "overrides", "seeds", "episodes", "dt", "u_max", "obs_noise", "tv_budget")
 
 
 @dataclass(frozen=True)
@@ -52,12 +62,28 @@ class Suite:
         name: label in the tables.
         scenario: the scenario the episodes are drawn from (overrides applied).
         seeds: one seed per episode.
+        dt: control period of the env [s].
+        u_max: actuator saturation of the env [V].
+        obs_noise: the env's measurement noise std (angle [deg], rate [deg/s]).
+        tv_budget: the largest mean TV(u) [V/s] a row may have to rank as within budget
+            (None: no budget).
+        budget_reason: why the budget is what it is (shown with the tables).
 
     """
 
     name: str
     scenario: Scenario
     seeds: tuple[int, ...] = field(default=())
+    dt: float = DT
+    u_max: float = U_MAX
+    obs_noise: tuple[float, float] = (0.0, 0.0)
+    tv_budget: float | None = None
+    budget_reason: str = ""
+
+    @property
+    def env_settings(self) -> dict[str, Any]:
+        """The env settings of the suite, as keyword arguments of the envs and of ``rollout``."""
+        return {"dt": self.dt, "u_max": self.u_max, "obs_noise": self.obs_noise}
 
     @property
     def episodes(self) -> int:
@@ -70,7 +96,7 @@ class Suite:
             raise ValueError(f"episodes: expected a positive number, got {episodes}")
         if episodes > len(self.seeds):
             raise ValueError(f"episodes: suite {self.name!r} has {len(self.seeds)} episodes, asked for {episodes}")
-        return Suite(self.name, self.scenario, self.seeds[:episodes])
+        return replace(self, seeds=self.seeds[:episodes])
 
 
 def _seeds(value: Any, where: str) -> tuple[int, ...]:
@@ -120,7 +146,27 @@ def suite_from_data(data: Mapping[str, Any], where: str = "suite") -> Suite:
                 f"{where}: episodes: expected an integer in [1, {len(seeds)}] (the seeds given), got {n!r}"
             )
         seeds = seeds[:n]
-    return Suite(name=data["name"], scenario=scenario, seeds=seeds)
+    try:
+        dt, u_max = check_settings(data.get("dt", DT), data.get("u_max", U_MAX))
+        obs_noise = parse_noise(data.get("obs_noise", 0.0))
+        budget, reason = _budget(data.get("tv_budget"))
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+    return Suite(data["name"], scenario, seeds, dt, u_max, obs_noise, budget, reason)
+
+
+def _budget(value: Any) -> tuple[float | None, str]:
+    """``tv_budget: {max: V/s, reason: text}`` as (max, reason); None: no budget."""
+    if value is None:
+        return None, ""
+    if not isinstance(value, Mapping) or set(map(str, value)) != {"max", "reason"}:
+        raise ValueError(f"tv_budget: expected {{max: V/s, reason: text}}, got {value!r}")
+    v, reason = value["max"], value["reason"]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not (v > 0 and v < float("inf")):
+        raise ValueError(f"tv_budget.max: expected a positive number of V/s, got {v!r}")
+    if not isinstance(reason, str) or not reason.strip():
+        raise ValueError(f"tv_budget.reason: expected a sentence saying why, got {reason!r}")
+    return float(v), reason.strip()
 
 
 def load_suite(path: str | Path) -> Suite:
@@ -132,7 +178,14 @@ def load_suite(path: str | Path) -> Suite:
 
 #: the shipped suites by name, in the leaderboard's order
 SUITES: dict[str, Path] = {
-    name: SUITE_DIR / f"{name}.yaml" for name in ("paper-nominal", "paper-perturbed", "randomized-test", "ood")
+    name: SUITE_DIR / f"{name}.yaml"
+    for name in ("paper-nominal", "paper-perturbed", "randomized-test", "ood", "tracking-test", "realistic-test")
+}
+#: each test suite's validation twin: the same scenario on 100 validation seeds (tuning and
+#: model selection use these, never the test seeds); the one-episode paper suites have none
+VALIDATION_TWINS: dict[str, Path] = {
+    name: SUITE_DIR / f"{name.removesuffix('-test')}-validation.yaml"
+    for name in ("randomized-test", "ood", "tracking-test", "realistic-test")
 }
 
 
@@ -144,6 +197,9 @@ def get_suite(name_or_path: str | Path) -> Suite:
     """A shipped suite by name, or a suite file by path; an unknown name lists the valid ones."""
     if isinstance(name_or_path, str) and name_or_path in SUITES:
         return load_suite(SUITES[name_or_path])
+    twins = {p.stem: p for p in VALIDATION_TWINS.values()}
+    if isinstance(name_or_path, str) and name_or_path in twins:  # a validation twin by name
+        return load_suite(twins[name_or_path])
     p = Path(name_or_path)
     if p.suffix.lower() in (".yaml", ".yml", ".json"):
         return load_suite(p)

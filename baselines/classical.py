@@ -134,12 +134,26 @@ class PID(BatchedPolicy):
        of (2.50, 1.54, 2.61) deg; the last second's |e| is below 1e-6 deg. On paper-perturbed
        (b = 1.15 b_pert) RMS = (1.153, 0.773, 0.455) deg, still unsaturated, no offset.
 
+    With ``feedforward=True`` the law adds the nominal model's voltage for the reference and
+    puts the D term on the error:
+
+    .. math::
+
+        v = K_p e + K_i I + K_d \dot e + \frac{\ddot\theta_{ref} - b_{nom}\dot\theta_{ref}
+            - c\,\theta_{ref}}{a}
+
+    (on a step reference theta_ref_d = theta_ref_dd = 0 between jumps, so only the c term
+    differs from the plain law there). This is the classical servo a tuned PID is compared as
+    (``pid-tuned``, gains from :func:`tuned_pid_gains`).
+
     Args:
         kp: proportional gain [V/deg] (> 0).
         ki: integral gain [V/(deg s)] (>= 0).
         kd: derivative gain on -theta_d [V s/deg] (>= 0).
         u_max: the controller's output limit [V] (> 0), per joint or one number.
         anti_windup: clamp the integrator while saturated (see above).
+        feedforward: add the nominal model's reference voltage, D on the error (see above).
+        b_ff: the velocity coefficient of the feed-forward's model [1/s] (the nominal b).
         dt, a, c: control period [s] and the plant constants the base class keeps (the PID
             uses a only through its design, not in the control law).
 
@@ -157,8 +171,14 @@ class PID(BatchedPolicy):
         dt: float = DT,
         a: Any = A,
         c: Any = C,
+        feedforward: bool = False,
+        b_ff: Any = B_NOMINAL,
     ) -> None:
         super().__init__(dt=dt, a=a, c=c)
+        if not isinstance(feedforward, bool | np.bool_):
+            raise ValueError(f"feedforward: expected True or False, got {feedforward!r}")
+        self.feedforward = bool(feedforward)
+        self.b_ff = -check_gain("b_ff (as -b)", -np.asarray(b_ff, dtype=np.float64))
         self.kp = check_gain("kp", kp)
         self.ki = check_gain("ki", ki, allow_zero=True)
         self.kd = check_gain("kd", kd, allow_zero=True)
@@ -180,7 +200,11 @@ class PID(BatchedPolicy):
         """One period: the saturated voltage [V] and the next integrator."""
         (integral,) = state
         e = obs.theta_ref - obs.theta
-        v = self.kp * e + self.ki * integral - self.kd * obs.theta_d
+        if self.feedforward:
+            ff = (obs.theta_ref_dd - self.b_ff * obs.theta_ref_d - self.c * obs.theta_ref) / self.a
+            v = self.kp * e + self.ki * integral + self.kd * (obs.theta_ref_d - obs.theta_d) + ff
+        else:
+            v = self.kp * e + self.ki * integral - self.kd * obs.theta_d
         u = np.clip(v, -self.u_max, self.u_max)
         if self.anti_windup:
             clamp = (u != v) & (np.sign(e) == np.sign(v))
@@ -193,7 +217,8 @@ class PID(BatchedPolicy):
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(kp={self.kp.tolist()}, ki={self.ki.tolist()}, kd={self.kd.tolist()}, "
-            f"u_max={self.u_max.tolist()}, anti_windup={self.anti_windup}, dt={self.dt})"
+            f"u_max={self.u_max.tolist()}, anti_windup={self.anti_windup}, feedforward={self.feedforward}, "
+            f"dt={self.dt})"
         )
 
 

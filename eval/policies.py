@@ -29,6 +29,8 @@ from typing import Any
 import yaml
 
 from astsmc_baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy
+from astsmc_baselines.dob import DOBServo
+from astsmc_baselines.oracle import OracleServo
 from astsmc_baselines.residual import astsmc_base
 from astsmc_baselines.smc import ASTSMC, KAPPA_RAD, STSMC
 from astsmc_eval.ensemble import MANIFEST, MeanAgent, manifest_path, read_manifest
@@ -50,6 +52,8 @@ BUILTIN: dict[str, Callable[[float], BatchedPolicy]] = {
     "pid": lambda dt: PID(dt=dt),
     "smc": lambda dt: BoundaryLayerSMC(dt=dt),
     "zero": lambda dt: ZeroPolicy(dt=dt),
+    "dob": lambda dt: DOBServo(dt=dt),
+    "oracle": lambda dt: OracleServo(dt=dt),
 }
 
 

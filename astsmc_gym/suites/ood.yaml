@@ -3,3 +3,4 @@
 name: ood
 scenario: ood
 seeds: {start: 2000000, count: 100}
+tv_budget: {max: 56, reason: "3 x ASTSMC's mean TV(u) on the validation twin, rounded up: the paper's controller's smoothness, with room for a faster loop"}

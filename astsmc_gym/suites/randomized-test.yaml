@@ -3,3 +3,4 @@
 name: randomized-test
 scenario: randomized
 seeds: {start: 1000000, count: 100}
+tv_budget: {max: 27, reason: "3 x ASTSMC's mean TV(u) on the validation twin, rounded up: the paper's controller's smoothness, with room for a faster loop"}
