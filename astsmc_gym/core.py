@@ -153,6 +153,11 @@ class ArmBatch:
             self.dt,
         )
         self._noise_rngs: list[np.random.Generator | None] = [None] * n
+        # each noisy episode's next NOISE_BLOCK periods of standard normals, drawn at once from its
+        # own generator (the same stream as six at a time), and the position in it
+        self._noise_block = np.zeros((0, NOISE_BLOCK, 6))  # (n, NOISE_BLOCK, 6) once an episode is noisy
+        self._noise_pos = np.zeros(n, dtype=np.intp)
+        self._has_noise = np.zeros(n, dtype=bool)  # the episodes with a generator
         self._meta[:, 1] = np.iinfo(np.int64).max
         self._make_views()
 
@@ -201,7 +206,14 @@ class ArmBatch:
         self.ref.update(self.now, self.ref_buf)
         self._load_sensing(rows, episodes)
         for r, s in zip(rows, noise_seeds, strict=True):
-            self._noise_rngs[r] = np.random.default_rng(s) if self._noise_std[r].any() else None
+            rng = np.random.default_rng(s) if self._noise_std[r].any() else None
+            self._noise_rngs[r] = rng
+            self._has_noise[r] = rng is not None
+            if rng is not None:
+                if not len(self._noise_block):
+                    self._noise_block = np.zeros((self.n, NOISE_BLOCK, 6))
+                self._noise_block[r] = rng.standard_normal((NOISE_BLOCK, 6))
+                self._noise_pos[r] = 0
         f = plant.perturbation(new, 0.0, self.state[1, rows])
         obs = _assemble(self.ref_buf[rows], self.state[0, rows], self.state[1, rows])
         return self._add_noise(obs, rows), f
@@ -270,10 +282,15 @@ class ArmBatch:
     def _add_noise(self, obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """The measured observation: noise on angle and rate, then the encoder's quantisation."""
         if self._noisy:
-            for i, r in enumerate(rows):
-                rng = self._noise_rngs[r]
-                if rng is not None:
-                    obs[i, 9:15] += (rng.standard_normal(6) * self._noise_std[r]).astype(np.float32)
+            noisy = self._has_noise[rows]
+            at, r = np.flatnonzero(noisy), rows[noisy]
+            if r.size:
+                z = self._noise_block[r, self._noise_pos[r]]
+                obs[at, 9:15] += (z * self._noise_std[r]).astype(np.float32)
+                self._noise_pos[r] += 1
+                for e in r[self._noise_pos[r] == NOISE_BLOCK]:  # a used-up block: the stream's next one
+                    self._noise_block[e] = self._noise_rngs[e].standard_normal((NOISE_BLOCK, 6))
+                    self._noise_pos[e] = 0
         if self._quantized:
             q = self._quant[rows]
             angle = obs[:, 9:12].astype(np.float64)
@@ -282,6 +299,7 @@ class ArmBatch:
 
 
 _REWARD_FACTOR = -1.0 / (N_JOINTS * REWARD_SCALE_DEG**2)
+NOISE_BLOCK = 64  #: periods of measurement noise drawn at once per episode (same stream as one at a time)
 _BIG = OBS_BOUND / 2
 
 

@@ -12,6 +12,8 @@ the bandwidths :data:`PID_BANDWIDTH`, which :func:`pid_bandwidth` chose; the pro
 
 from __future__ import annotations
 
+import importlib.resources
+import json
 from typing import Any
 
 import numpy as np
@@ -28,7 +30,11 @@ __all__ = [
     "ZeroPolicy",
     "pid_bandwidth",
     "pid_gains",
+    "tuned_pid_gains",
 ]
+
+#: the shipped tuned PID's gains: package data written by ``astsmc-tune pid ... --write-gains``
+TUNED_PID_FILE = "pid-tuned.json"
 
 
 # ---------------------------------------------------------------------------- PID design
@@ -85,6 +91,35 @@ def pid_bandwidth(step: float, u_peak: Any, a: Any = A, b: Any = B_NOMINAL) -> n
 PID_BANDWIDTH = np.array([10.0, 8.0, 55.0])
 #: default PID gains, pid_gains(PID_BANDWIDTH) on the nominal plant
 PID_GAINS = pid_gains(PID_BANDWIDTH)
+
+
+def tuned_pid_gains(name: str = TUNED_PID_FILE) -> dict[str, np.ndarray]:
+    """The gains of the shipped ``pid-tuned`` row [V/deg, V/(deg s), V s/deg], read as plain
+    JSON from this package's ``tuned/`` folder (``astsmc-tune`` wrote it; its ``command`` key
+    says how, docs/leaderboard.md with which budget).
+
+    Raises:
+        ValueError: naming the file, when it is missing, not JSON, or its gains are not three
+            finite non-negative numbers each (kp positive).
+    """
+    path = importlib.resources.files("astsmc_baselines").joinpath("tuned", name)
+    where = f"tuned gains {name!r}"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{where}: cannot read it as JSON ({e})") from None
+    if not isinstance(data, dict) or data.get("method") not in ("pid", "pid-bandwidth"):
+        raise ValueError(f"{where}: expected a JSON object with method 'pid' or 'pid-bandwidth'")
+    try:
+        if data["method"] == "pid-bandwidth":  # bandwidths w [rad/s], placed as pid_gains does
+            return pid_gains(data["w"])
+        return {
+            "kp": check_gain("kp", data["kp"]),
+            "ki": check_gain("ki", data["ki"], allow_zero=True),
+            "kd": check_gain("kd", data["kd"], allow_zero=True),
+        }
+    except KeyError as e:
+        raise ValueError(f"{where}: missing {e}") from None
 
 
 class PID(BatchedPolicy):

@@ -1,35 +1,54 @@
 """The leaderboard: every policy on every test suite, ranked by the shared RMS metric.
 
-Run: ``astsmc-leaderboard [--policies P ...] [--suites S ...] [--episodes N] [--out DIR]``
-(or ``python -m astsmc_eval.leaderboard``). With no arguments: every built-in policy (and the
-shipped residual model, when there is one) on every shipped suite. All episodes of a suite run
-at once on the native vector env. Writes, atomically, ``DIR/leaderboard.md``,
-``DIR/leaderboard.csv``, ``DIR/leaderboard.json`` (a list of rows) and ``DIR/leaderboard.png``
-(a bar chart with the 95 % intervals); ``--root-md`` also writes ``LEADERBOARD.md``.
+Run: ``astsmc-leaderboard [--policies P ...] [--suites S ...] [--episodes N] [--reference P]
+[--out DIR]`` (or ``python -m astsmc_eval.leaderboard``). With no arguments: every built-in
+policy (and the shipped residual model, when there is one) on every shipped suite. All episodes
+of a suite run at once on the native vector env, with the suite's env settings (``dt``,
+``u_max``, ``obs_noise``). Writes, atomically, ``DIR/leaderboard.md``, ``DIR/leaderboard.csv``
+(one flat line per row), ``DIR/leaderboard.json`` (a list of rows, per-episode values included),
+``DIR/episodes.csv`` (one line per episode and row) and ``DIR/leaderboard.png`` (a bar chart
+with the 95 % intervals); ``--root-md`` also writes ``LEADERBOARD.md``.
 
 Each row: ``policy``, ``suite``, ``episodes``, ``rms_mean_deg`` (mean over episodes of the mean
 over joints of the per-joint RMS), ``rms_ci95_deg`` (half-width, Student t; null for one
 episode), ``rms_per_joint_deg``, ``rms_cvar10_deg`` (mean of the worst 10 % of episodes),
 ``failure_rate``, ``tv_u`` (total variation of u per second [V/s], mean over joints and
 episodes), ``effort_rms_v``, ``iae_deg_s``, ``overshoot_pct`` and ``settling_time_s`` (step
-references), ``wall_time_s``.
+references), ``wall_time_s``, ``env_steps``; the suite's env settings ``dt_s``, ``u_max_v``,
+``obs_noise`` ([angle deg, rate deg/s]); the per-episode values ``seeds``, ``episode_rms_deg``
+and ``episode_tv_u`` [V/s] (mean over joints); ``tv_budget`` [V/s] and ``budget_reason`` (the
+suite's, null and "" without one) and ``within_budget`` (``tv_u <= tv_budget``; null without a
+budget). Ranking (:func:`rank`) adds ``rank``, ``tied_with_above``, ``reference`` (the label of
+the reference policy, or null), ``paired_vs_reference`` and ``gap_closed``.
+
+Ranking, per suite: the rows within the suite's TV(u) budget (all rows when it has none) by
+mean RMS, then the rows over it by mean RMS. A row whose paired 95 % interval against the row
+ranked directly above it (in the same group) contains 0 is tied with it and shares its rank
+(:func:`ties`); on a one-episode suite only an identical RMS ties. ``paired_vs_reference`` is
+:func:`astsmc_gym.metrics.paired` of the reference's per-episode RMS against the row's (d =
+row - reference, negative: better), null for the reference itself and on one-episode suites;
+``gap_closed`` is (RMS_astsmc - RMS) / (RMS_astsmc - RMS_oracle) when the suite has both an
+``astsmc`` and an ``oracle`` row (0: ASTSMC, 1: the oracle), else null.
 """
 
 from __future__ import annotations
 
 import csv
+import enum
 import io
 import math
+import os
 import shlex
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
-from astsmc_eval.cli import Parser
+from astsmc_eval.cli import Parser, positive_int
 from astsmc_eval.cli import run as cli_run
 from astsmc_eval.io import check_out_dir, read_block, replace_block, write_atomic, write_json_atomic, write_with
 from astsmc_eval.models import RL_EXTRA_HINT, rl_available, set_torch_threads
@@ -40,18 +59,41 @@ from astsmc_gym.params import DT
 from astsmc_gym.suites import SUITES, Suite, get_suite
 
 __all__ = [
+    "AUTO",
+    "DEFAULT_REFERENCE",
     "HEADLINE_END",
     "HEADLINE_START",
     "default_policies",
+    "episodes_csv",
     "evaluate",
+    "gap_closed",
     "headline_block",
     "main",
+    "paired_vs",
     "rank",
+    "resolve_reference",
+    "tied",
+    "ties",
+    "to_csv",
     "to_markdown",
 ]
 
 #: the README's generated headline table sits between these markers (``--readme``)
 HEADLINE_START, HEADLINE_END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -->"
+#: the reference of the paired comparisons when none is named and it is among the policies
+DEFAULT_REFERENCE = "astsmc"
+#: the labels ``gap_closed`` measures between: 0 at the first, 1 at the second
+GAP_FROM, GAP_TO = "astsmc", "oracle"
+OVER_BUDGET = "over budget"  #: the mark of a row over its suite's TV(u) budget
+
+
+class _Auto(enum.Enum):
+    AUTO = "auto"
+
+
+#: ``run(reference=AUTO)``: :data:`DEFAULT_REFERENCE` when it is among the policies, else none
+AUTO = _Auto.AUTO
+
 COLUMNS = (
     "policy",
     "suite",
@@ -68,7 +110,20 @@ COLUMNS = (
     "settling_time_s",
     "wall_time_s",
     "env_steps",
+    "dt_s",
+    "u_max_v",
+    "obs_noise",
+    "tv_budget",
+    "budget_reason",
+    "within_budget",
+    "rank",
+    "tied_with_above",
+    "reference",
+    "paired_vs_reference",
+    "gap_closed",
 )
+#: the per-episode lists: in leaderboard.json and episodes.csv, not in leaderboard.csv
+EPISODE_KEYS = ("seeds", "episode_rms_deg", "episode_tv_u")
 
 
 def _nan_to_none(x: float) -> float | None:
@@ -80,17 +135,24 @@ def _nanmean_or_none(x: np.ndarray | None) -> float | None:
     return None if x is None or not np.isfinite(x).any() else float(np.nanmean(x))
 
 
-def evaluate(policy_spec: str, suite: Suite, dt: float = DT, progress: Any = None) -> dict[str, Any]:
-    """One leaderboard row: ``policy_spec`` on every episode of ``suite``, all at once."""
+def evaluate(policy_spec: str, suite: Suite, progress: Any = None) -> dict[str, Any]:
+    """One leaderboard row: ``policy_spec`` on every episode of ``suite``, all at once, with
+    the suite's env settings (the policy is built for the suite's ``dt``). Not yet ranked:
+    :func:`rank` adds the keys that compare rows.
+    """
+    env = suite.env_settings
+    dt = env["dt"]
     policy = make_policy(policy_spec, dt=dt)
     if hasattr(policy, "reset"):
         policy.reset()
     t0 = time.perf_counter()
-    r = rollout(policy, suite.scenario, suite.seeds, dt=dt, record=True, progress=progress)
+    r = rollout(policy, suite.scenario, suite.seeds, record=True, progress=progress, **env)
     wall = time.perf_counter() - t0
     per_episode = metrics.rms_score(r.error)
+    tv = metrics.tv_rate(r.u, dt)  # (E, 3)
     is_steps = suite.scenario.reference.kind == "steps"
     overshoot, settle = metrics.step_response(r.theta, r.theta_ref, dt) if is_steps else (None, None)
+    tv_u = float(tv.mean())
     return {
         "policy": policy_label(policy_spec),
         "suite": suite.name,
@@ -100,28 +162,146 @@ def evaluate(policy_spec: str, suite: Suite, dt: float = DT, progress: Any = Non
         "rms_per_joint_deg": [float(x) for x in metrics.rms(r.error).mean(axis=0)],
         "rms_cvar10_deg": metrics.cvar(per_episode, 0.1),
         "failure_rate": float(r.failed.mean()),
-        "tv_u": float(metrics.tv_rate(r.u, dt).mean()),
+        "tv_u": tv_u,
         "effort_rms_v": float(metrics.effort_rms(r.u).mean()),
         "iae_deg_s": float(metrics.iae(r.error, dt).mean()),
         "overshoot_pct": _nanmean_or_none(overshoot),
         "settling_time_s": _nanmean_or_none(settle),
         "wall_time_s": wall,
         "env_steps": int(r.error.shape[1] * suite.episodes),
+        "dt_s": float(dt),
+        "u_max_v": float(env["u_max"]),
+        "obs_noise": [float(x) for x in env["obs_noise"]],
+        "tv_budget": suite.tv_budget,
+        "budget_reason": suite.budget_reason,
+        "within_budget": None if suite.tv_budget is None else bool(tv_u <= suite.tv_budget),
+        "seeds": [int(s) for s in r.seeds],
+        "episode_rms_deg": [float(x) for x in per_episode],
+        "episode_tv_u": [float(x) for x in tv.mean(axis=1)],
     }
 
 
-def rank(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Rows grouped by suite (in first-seen order), each group sorted by mean RMS."""
-    suites = list(dict.fromkeys(r["suite"] for r in rows))
-    return [r for s in suites for r in sorted((r for r in rows if r["suite"] == s), key=lambda r: r["rms_mean_deg"])]
+def _episode_rms(row: dict[str, Any]) -> np.ndarray:
+    return np.asarray(row["episode_rms_deg"], dtype=np.float64)
+
+
+def _check_same_episodes(a: dict[str, Any], b: dict[str, Any]) -> None:
+    if "seeds" in a and "seeds" in b and list(a["seeds"]) != list(b["seeds"]):
+        raise ValueError(
+            f"suite {a['suite']!r}: {a['policy']!r} and {b['policy']!r} ran on different seeds; "
+            "a paired comparison needs the same episodes"
+        )
+
+
+def tied(above: dict[str, Any], row: dict[str, Any]) -> bool:
+    """Whether ``row`` is tied with ``above`` (ranked directly above it): the 95 % interval of
+    their paired per-episode RMS difference (:func:`astsmc_gym.metrics.paired`) contains 0;
+    with one episode (no interval), whether the two RMS values are identical.
+    """
+    _check_same_episodes(above, row)
+    d = metrics.paired(_episode_rms(above), _episode_rms(row))
+    if d.n < 2 or math.isnan(d.ci95):
+        return d.mean == 0.0
+    return abs(d.mean) <= d.ci95
+
+
+def ties(ranked: Sequence[dict[str, Any]]) -> list[tuple[int, bool]]:
+    """``(rank, tied_with_above)`` of each row of one suite's ranked list.
+
+    A row is compared (:func:`tied`) only with the row directly above it in its own group
+    (within the TV(u) budget, or over it: the first row over the budget is never tied). A tied
+    row shares the rank of the row above; any other row's rank is its position (1-based), so
+    ranks read 1, =1, 3, ...
+    """
+    out: list[tuple[int, bool]] = []
+    for i, row in enumerate(ranked):
+        above = ranked[i - 1] if i else None
+        same_group = above is not None and (above.get("within_budget") is False) == (row.get("within_budget") is False)
+        is_tied = bool(same_group and tied(above, row))
+        out.append((out[-1][0] if is_tied else i + 1, is_tied))
+    return out
+
+
+def paired_vs(reference: dict[str, Any], row: dict[str, Any]) -> dict[str, Any] | None:
+    """The paired RMS comparison of ``row`` against the ``reference`` row on the same episodes,
+    ``metrics.paired(reference, row)`` (d = row - reference [deg], negative: the row is better):
+    ``{"reference", "mean_deg", "ci95_deg", "wins", "n"}``; None for the reference itself and
+    for one episode.
+    """
+    if row is reference or row["policy"] == reference["policy"] or len(row["episode_rms_deg"]) < 2:
+        return None
+    _check_same_episodes(reference, row)
+    d = metrics.paired(_episode_rms(reference), _episode_rms(row))
+    return {
+        "reference": reference["policy"],
+        "mean_deg": d.mean,
+        "ci95_deg": _nan_to_none(d.ci95),
+        "wins": d.wins,
+        "n": d.n,
+    }
+
+
+def gap_closed(rms: float, rms_from: float | None, rms_to: float | None) -> float | None:
+    """The fraction of the gap from ``rms_from`` (ASTSMC's RMS) to ``rms_to`` (the oracle's)
+    that a row of RMS ``rms`` closes: 0 at ASTSMC, 1 at the oracle; None when either is
+    missing or they are equal.
+    """
+    if rms_from is None or rms_to is None or rms_from == rms_to:
+        return None
+    return float((rms_from - rms) / (rms_from - rms_to))
+
+
+def rank(rows: list[dict[str, Any]], reference: str | None = None) -> list[dict[str, Any]]:
+    """Rows grouped by suite (in first-seen order) and ranked within each: the rows within the
+    suite's TV(u) budget by mean RMS, then the rows over it by mean RMS (a stable sort: equal
+    RMS keeps the run's order). Returns copies with ``rank`` and ``tied_with_above``
+    (:func:`ties`), ``reference`` and ``paired_vs_reference`` (:func:`paired_vs`, against the
+    row labelled ``reference`` in the same suite) and ``gap_closed`` (:func:`gap_closed`).
+    """
+    out = []
+    for suite in dict.fromkeys(r["suite"] for r in rows):
+        group = sorted(
+            (dict(r) for r in rows if r["suite"] == suite),
+            key=lambda r: (r.get("within_budget") is False, r["rms_mean_deg"]),
+        )
+        by_label = {}
+        for r in group:
+            by_label.setdefault(r["policy"], r)
+        ref = by_label.get(reference) if reference is not None else None
+        rms_from, rms_to = (by_label[k]["rms_mean_deg"] if k in by_label else None for k in (GAP_FROM, GAP_TO))
+        for r, (place, is_tied) in zip(group, ties(group), strict=True):
+            r["rank"], r["tied_with_above"] = place, is_tied
+            r["reference"] = None if ref is None else ref["policy"]
+            r["paired_vs_reference"] = None if ref is None else paired_vs(ref, r)
+            r["gap_closed"] = gap_closed(r["rms_mean_deg"], rms_from, rms_to)
+        out += group
+    return out
 
 
 def _fmt(x: Any, digits: int = 3) -> str:
     return "n/a" if x is None else f"{x:.{digits}f}"
 
 
+def _rank_cell(r: dict[str, Any], i: int) -> str:
+    place = r.get("rank", i)
+    return f"={place}" if r.get("tied_with_above") else str(place)
+
+
+def _paired_cell(r: dict[str, Any]) -> str:
+    d = r.get("paired_vs_reference")
+    if d is None:
+        return "reference" if r["policy"] == r.get("reference") else "n/a"
+    ci = "" if d["ci95_deg"] is None else f" ± {d['ci95_deg']:.3f}"
+    return f"{d['mean_deg']:+.3f}{ci} ({d['wins']}/{d['n']})"
+
+
+def _over(r: dict[str, Any]) -> bool:
+    return r.get("within_budget") is False
+
+
 def to_markdown(rows: list[dict[str, Any]], command: str) -> str:
     """The ranked tables, one per suite, headed by the command that made them."""
+    reference = next((r["reference"] for r in rows if r.get("reference")), None)
     out = [
         "# Leaderboard",
         "",
@@ -131,32 +311,83 @@ def to_markdown(rows: list[dict[str, Any]], command: str) -> str:
         "the RMS voltage [V]; overshoot [%] and 2 % settling time [s] are averaged over the steps.",
         "",
     ]
+    if any(r.get("tv_budget") is not None for r in rows):
+        out += [
+            "A suite with a TV(u) budget ranks the rows within it first, then the rows over it (marked",
+            f'"{OVER_BUDGET}"), each by RMS.',
+        ]
+    out += [
+        'A rank written "=2" is a tie with the row ranked directly above (in the same budget group):',
+        "the 95 % interval of their paired per-episode RMS difference (paired Student t on the same",
+        "episodes) contains 0; on a one-episode suite only an identical RMS ties.",
+    ]
+    if reference is not None:
+        out += [
+            f"The column vs {reference} is d = RMS(policy) - RMS({reference}) [deg] on the same episodes",
+            "(negative: better than the reference), mean ± 95 % interval of a paired Student t on the",
+            "per-episode RMS, and (wins/n) the episodes where the policy is better; suites of several",
+            "episodes only.",
+        ]
+    if any(r.get("gap_closed") is not None for r in rows):
+        out += [
+            f"Gap closed is (RMS({GAP_FROM}) - RMS) / (RMS({GAP_FROM}) - RMS({GAP_TO})): 0 is {GAP_FROM}, "
+            f"1 the {GAP_TO}.",
+        ]
+    out.append("")
     for suite in dict.fromkeys(r["suite"] for r in rows):
         group = [r for r in rows if r["suite"] == suite]
+        first = group[0]
+        n = first["episodes"]
+        budget = first.get("tv_budget")
+        show_paired = any(r.get("paired_vs_reference") is not None for r in group)
+        show_gap = any(r.get("gap_closed") is not None for r in group)
+        extra = ([f"vs {reference} [deg]"] if show_paired else []) + (["gap closed"] if show_gap else [])
+        title = f"## {suite} ({n} episode{'s' if n != 1 else ''}"
+        out += [title + ("" if budget is None else f", TV(u) budget {budget:g} V/s") + ")", ""]
+        if budget is not None:
+            reason = first.get("budget_reason") or ""
+            out += [f"Why {budget:g} V/s: {reason.rstrip('.')}." if reason else f"TV(u) budget: {budget:g} V/s.", ""]
         out += [
-            f"## {suite} ({group[0]['episodes']} episode{'s' if group[0]['episodes'] != 1 else ''})",
-            "",
             "| rank | policy | RMS [deg] | joint 1 | joint 2 | joint 3 | CVaR10 [deg] | failures | TV(u) [V/s] "
-            "| effort [V] | overshoot [%] | settling [s] |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "| effort [V] | overshoot [%] | settling [s] |" + "".join(f" {c} |" for c in extra),
+            "|---|---|---|---|---|---|---|---|---|---|---|---|" + "---|" * len(extra),
         ]
         for i, r in enumerate(group, 1):
             ci = f" ± {r['rms_ci95_deg']:.3f}" if r["rms_ci95_deg"] is not None else ""
             j = r["rms_per_joint_deg"]
+            tv = f"{r['tv_u']:.2f}" + (f" ({OVER_BUDGET})" if _over(r) else "")
+            cells = ([_paired_cell(r)] if show_paired else []) + ([_fmt(r.get("gap_closed"), 2)] if show_gap else [])
             out.append(
-                f"| {i} | {r['policy']} | {r['rms_mean_deg']:.3f}{ci} | {j[0]:.3f} | {j[1]:.3f} | {j[2]:.3f} "
-                f"| {r['rms_cvar10_deg']:.3f} | {r['failure_rate']:.0%} | {r['tv_u']:.2f} | {r['effort_rms_v']:.3f} "
+                f"| {_rank_cell(r, i)} | {r['policy']} | {r['rms_mean_deg']:.3f}{ci} | {j[0]:.3f} | {j[1]:.3f} "
+                f"| {j[2]:.3f} | {r['rms_cvar10_deg']:.3f} | {r['failure_rate']:.0%} | {tv} | {r['effort_rms_v']:.3f} "
                 f"| {_fmt(r['overshoot_pct'], 1)} | {_fmt(r['settling_time_s'], 2)} |"
+                + "".join(f" {c} |" for c in cells)
             )
         out.append("")
     return "\n".join(out)
 
 
+def _headline_cell(r: dict[str, Any] | None) -> str:
+    if r is None:
+        return ""
+    ci = r["rms_ci95_deg"]
+    gap = r.get("gap_closed")
+    return (
+        ("=" if r.get("tied_with_above") else "")
+        + f"{r['rms_mean_deg']:.3f}"
+        + ("" if ci is None else f" ± {ci:.3f}")
+        + ("" if gap is None else f" (gap {gap:.2f})")
+        + (f" ({OVER_BUDGET})" if _over(r) else "")
+    )
+
+
 def headline_block(rows: list[dict[str, Any]]) -> str:
     """The README's headline table, between :data:`HEADLINE_START` and :data:`HEADLINE_END`:
     the mean RMS [deg] of each policy (rows) on each suite (columns, the suites of most
-    episodes first), with its 95 % interval where a suite has several episodes; the policies
-    in the order of the first column's ranking.
+    episodes first), with its 95 % interval where a suite has several episodes, the gap closed
+    where there is one, "=" before a value tied with the policy ranked directly above it on that
+    suite, and a mark when over the suite's TV(u) budget; the policies in the order of the
+    first column's ranking. A legend of the marks used follows the table.
     """
     episodes = {r["suite"]: r["episodes"] for r in rows}
     suites = sorted(episodes, key=lambda s: -episodes[s])  # stable: ties keep the run's order
@@ -168,26 +399,57 @@ def headline_block(rows: list[dict[str, Any]]) -> str:
         "|---|" + "---|" * len(suites),
     ]
     for p in order:
-        cells = []
-        for s in suites:
-            r = cell.get((p, s))
-            ci = None if r is None else r["rms_ci95_deg"]
-            cells.append("" if r is None else f"{r['rms_mean_deg']:.3f}" + ("" if ci is None else f" ± {ci:.3f}"))
-        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+        lines.append(f"| {p} | " + " | ".join(_headline_cell(cell.get((p, s))) for s in suites) + " |")
+    legend = []
+    if any(r.get("tied_with_above") for r in rows):
+        legend.append(
+            '"=": tied with the policy ranked directly above it on that suite (their paired 95 % interval contains 0)'
+        )
+    if any(r.get("gap_closed") is not None for r in rows):
+        legend.append(f"gap: the fraction of the gap from {GAP_FROM} (0) to the {GAP_TO} (1) closed")
+    if any(_over(r) for r in rows):
+        legend.append(f"{OVER_BUDGET}: over the suite's TV(u) budget, ranked after the policies within it")
+    if legend:
+        lines += ["", "; ".join(legend) + "."]
     return "\n".join([*lines, HEADLINE_END])
 
 
-def to_csv(rows: list[dict[str, Any]]) -> str:
-    """The rows as CSV (per-joint RMS in three columns)."""
-    buf = io.StringIO()
-    cols = [c for c in COLUMNS if c != "rms_per_joint_deg"]
+def _csv_columns() -> list[str]:
+    cols = [c for c in COLUMNS if c not in ("rms_per_joint_deg", "obs_noise", "paired_vs_reference")]
     cols[cols.index("rms_cvar10_deg") : cols.index("rms_cvar10_deg")] = [f"rms_joint{j}_deg" for j in (1, 2, 3)]
-    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    cols[cols.index("tv_budget") : cols.index("tv_budget")] = ["obs_noise_angle_deg", "obs_noise_rate_deg_s"]
+    i = cols.index("reference") + 1
+    cols[i:i] = [f"vs_reference_{k}" for k in ("mean_deg", "ci95_deg", "wins", "n")]
+    return cols
+
+
+def to_csv(rows: list[dict[str, Any]]) -> str:
+    """The rows as flat CSV: per-joint RMS in three columns, the measurement noise in two, the
+    paired comparison in four (``vs_reference_*``); no per-episode lists (see :func:`episodes_csv`).
+    """
+    buf = io.StringIO()
+    cols = _csv_columns()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n", extrasaction="ignore")
     w.writeheader()
     for r in rows:
-        flat = {k: ("" if v is None else v) for k, v in r.items() if k != "rms_per_joint_deg"}
+        flat = {k: v for k, v in r.items() if k not in EPISODE_KEYS}
         flat.update({f"rms_joint{j + 1}_deg": r["rms_per_joint_deg"][j] for j in range(3)})
-        w.writerow(flat)
+        noise = r.get("obs_noise") or (None, None)
+        flat.update(obs_noise_angle_deg=noise[0], obs_noise_rate_deg_s=noise[1])
+        d = r.get("paired_vs_reference") or {}
+        flat.update({f"vs_reference_{k}": d.get(k) for k in ("mean_deg", "ci95_deg", "wins", "n")})
+        w.writerow({k: "" if flat.get(k) is None else flat[k] for k in cols})
+    return buf.getvalue()
+
+
+def episodes_csv(rows: list[dict[str, Any]]) -> str:
+    """One CSV line per episode and row: ``suite, policy, seed, rms_deg, tv_u_v_per_s``."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["suite", "policy", "seed", "rms_deg", "tv_u_v_per_s"])
+    for r in rows:
+        for seed, rms, tv in zip(r["seeds"], r["episode_rms_deg"], r["episode_tv_u"], strict=True):
+            w.writerow([r["suite"], r["policy"], seed, repr(float(rms)), repr(float(tv))])
     return buf.getvalue()
 
 
@@ -214,49 +476,117 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
+def resolve_reference(policies: Sequence[str], reference: str | Literal[_Auto.AUTO] | None = AUTO) -> str | None:
+    """The reference spec of the paired comparisons: ``reference`` itself, which must be among
+    ``policies``; with :data:`AUTO`, :data:`DEFAULT_REFERENCE` when it is among them, else None.
+
+    Raises:
+        ValueError: when ``reference`` is not among ``policies``.
+    """
+    if reference is AUTO:
+        return DEFAULT_REFERENCE if DEFAULT_REFERENCE in policies else None
+    if reference is not None and reference not in policies:
+        raise ValueError(f"--reference: {reference!r} is not among the policies {list(policies)}; name one of them")
+    return reference
+
+
 def run(
     policies: Sequence[str],
     suites: Sequence[str],
     episodes: int | None = None,
-    dt: float = DT,
+    dt: float | None = None,
     show_progress: bool = True,
+    reference: str | Literal[_Auto.AUTO] | None = AUTO,
+    jobs: int = 1,
 ) -> list[dict[str, Any]]:
-    """Evaluate every policy on every suite; returns the ranked rows."""
-    loaded = [get_suite(s) for s in suites]  # fail early, before any run
+    """Evaluate every policy on every suite; returns the ranked rows (:func:`rank`).
+
+    Args:
+        policies: policy specs.
+        suites: suite names or files.
+        episodes: use only the first N episodes of each suite.
+        dt: control period [s] for every suite instead of each suite's own.
+        show_progress: a progress bar on stderr.
+        reference: the policy spec the paired comparisons are against (one of ``policies``,
+            None for none; :data:`AUTO`: see :func:`resolve_reference`).
+        jobs: processes that evaluate (policy, suite) pairs side by side, each with one torch
+            thread; the rows do not depend on it (each pair is one deterministic rollout).
+    """
+    ref = resolve_reference(policies, reference)  # fail early, before any run
+    loaded = [get_suite(s) for s in suites]
     if episodes is not None:
         loaded = [s.head(min(episodes, s.episodes)) for s in loaded]
+    if dt is not None:
+        loaded = [replace(s, dt=dt) for s in loaded]
     for p in policies:  # fail early on a bad policy spec too
-        make_policy(p, dt=dt)
-    total = sum(round(s.scenario.duration / dt) * s.episodes for s in loaded) * len(policies)
+        make_policy(p, dt=loaded[0].dt if loaded else DT)
+    total = sum(round(s.scenario.duration / s.dt) * s.episodes for s in loaded) * len(policies)
     bar = None
     if show_progress:
         from tqdm import tqdm
 
         bar = tqdm(total=total, unit="env-step", unit_scale=True, desc="leaderboard", file=sys.stderr)
-    rows = []
+    pairs = [(p, suite) for suite in loaded for p in policies]
+    rows: list[dict[str, Any]] = []
     try:
-        for suite in loaded:
-            for p in policies:
+        if jobs > 1 and len(pairs) > 1:
+            rows = _evaluate_in_processes(pairs, jobs, bar)
+        else:
+            for p, suite in pairs:
                 if bar is not None:
                     bar.set_postfix_str(f"{policy_label(p)} on {suite.name}")
                 n = suite.episodes
 
                 def progress(k: int, periods: int, n: int = n) -> None:
-                    if bar is not None and k % 100 == 0:
-                        bar.update(100 * n)
+                    if bar is not None and (k % 100 == 0 or k == periods):  # the last partial hundred too
+                        bar.update((k - (k - 1) // 100 * 100) * n)
 
-                rows.append(evaluate(p, suite, dt=dt, progress=progress))
+                rows.append(evaluate(p, suite, progress=progress))
     finally:
         if bar is not None:
             bar.close()
-    return rank(rows)
+    return rank(rows, None if ref is None else policy_label(ref))
+
+
+def _worker_init() -> None:
+    """A leaderboard worker: one torch thread and one BLAS thread (the workers share the cores;
+    oversubscribed, the ensembles' numpy actors ran 2.5x slower).
+    """
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)  # for the life of the worker
+    if rl_available():
+        set_torch_threads(1)
+
+
+def _evaluate_in_processes(pairs: list[tuple[str, Suite]], jobs: int, bar: Any) -> list[dict[str, Any]]:
+    """:func:`evaluate` of every (policy, suite) pair in ``jobs`` fresh processes; rows in the
+    order of ``pairs``. The learned policies go first (they take longest), which balances the
+    workers.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    order = sorted(range(len(pairs)), key=lambda i: not needs_rl(pairs[i][0]))
+    out: list[dict[str, Any] | None] = [None] * len(pairs)
+    ctx = multiprocessing.get_context("spawn")  # no forked copy of a parent's torch or numba state
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init) as pool:
+        futures = {pool.submit(evaluate, *pairs[i]): i for i in order}
+        for done in as_completed(futures):
+            i = futures[done]
+            out[i] = done.result()
+            if bar is not None:
+                bar.update(out[i]["env_steps"])
+                bar.set_postfix_str(f"{out[i]['policy']} on {out[i]['suite']}")
+    return [r for r in out if r is not None]
 
 
 def write_outputs(rows: list[dict[str, Any]], out: Path, command: str, root_md: Path | None = None) -> None:
-    """The four output files (and LEADERBOARD.md), each written atomically."""
+    """The five output files (and LEADERBOARD.md), each written atomically."""
     md = to_markdown(rows, command)
     write_json_atomic(out / "leaderboard.json", rows)
     write_atomic(out / "leaderboard.csv", to_csv(rows))
+    write_atomic(out / "episodes.csv", episodes_csv(rows))
     try:
         plot(rows, out / "leaderboard.png")
     except ImportError:
@@ -288,9 +618,22 @@ def parser() -> Parser:
         "--suites", "--suite", nargs="+", default=list(SUITES), help=f"suite names {list(SUITES)} or YAML/JSON paths"
     )
     p.add_argument("--episodes", type=int, help="use only the first N episodes of each suite")
+    p.add_argument(
+        "--reference",
+        metavar="POLICY",
+        help="the policy every row is compared with, paired on the same episodes; one of --policies "
+        f"(default: {DEFAULT_REFERENCE} when it is among them, else none)",
+    )
     p.add_argument("--out", default="out/leaderboard", help="output folder (default: out/leaderboard)")
     p.add_argument("--root-md", help="also write this Markdown file (e.g. LEADERBOARD.md)")
     p.add_argument("--readme", help="also rewrite the headline table between the leaderboard markers of this file")
+    p.add_argument(
+        "--jobs",
+        type=positive_int,
+        default=os.cpu_count() or 1,
+        help="processes evaluating side by side, one torch thread each (default: one per core); the numbers "
+        "do not depend on it",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -313,9 +656,12 @@ def _main(args: Any) -> int:
                 f"{RL_EXTRA_HINT}",
                 file=sys.stderr,
             )
+    reference = resolve_reference(policies, AUTO if args.reference is None else args.reference)
     if rl_available() and any(needs_rl(p) for p in policies):  # one torch thread: the machine may be shared
         set_torch_threads(1)
-    rows = run(policies, args.suites, args.episodes, show_progress=not args.no_progress)
+    rows = run(
+        policies, args.suites, args.episodes, show_progress=not args.no_progress, reference=reference, jobs=args.jobs
+    )
     write_outputs(rows, out, command, Path(args.root_md) if args.root_md else None)
     if args.readme:
         replace_block(args.readme, HEADLINE_START, HEADLINE_END, headline_block(rows))
@@ -323,7 +669,8 @@ def _main(args: Any) -> int:
     wall = time.perf_counter() - t0
     steps = sum(r["env_steps"] for r in rows)
     print(
-        f"wrote {out}/leaderboard.{{md,csv,json,png}}; wall time {wall:.1f} s, {steps / wall / 1e6:.2f} M env-steps/s"
+        f"wrote {out}/leaderboard.{{md,csv,json,png}} and {out}/episodes.csv; wall time {wall:.1f} s, "
+        f"{steps / wall / 1e6:.2f} M env-steps/s"
     )
     return 0
 

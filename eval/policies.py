@@ -3,7 +3,11 @@
 A policy spec is
 
 * a built-in name: ``stsmc``, ``astsmc``, ``astsmc-equal-slope``, ``astsmc-slow-adaptation``
-  (Table 1's gains, kappa = :data:`~astsmc_baselines.smc.KAPPA_RAD`), ``pid``, ``smc``, ``zero``;
+  (Table 1's gains, kappa = :data:`~astsmc_baselines.smc.KAPPA_RAD`), ``pid-conservative``
+  (the PID designed to stay below 9 V on a 10 deg step), ``pid-tuned`` (PID with
+  feed-forward, gains tuned by ``astsmc-tune`` on the validation twins), ``dob`` (the
+  disturbance-observer servo), ``oracle`` (knows each episode's true plant: the floor
+  estimate), ``smc``, ``zero``;
 * ``sb3:PATH.zip`` or ``sb3:PATH.zip:ALGO``: a trained stable-baselines3 model of the base
   env (see :mod:`astsmc_eval.models` for what loading one does and risks);
 * ``residual:PATH.zip``: an agent trained on ``ThreeDofArmResidual-v0`` by ``astsmc-train``
@@ -28,7 +32,7 @@ from typing import Any
 
 import yaml
 
-from astsmc_baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy
+from astsmc_baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy, tuned_pid_gains
 from astsmc_baselines.dob import DOBServo
 from astsmc_baselines.oracle import OracleServo
 from astsmc_baselines.residual import astsmc_base
@@ -49,7 +53,8 @@ BUILTIN: dict[str, Callable[[float], BatchedPolicy]] = {
     "astsmc": lambda dt: ASTSMC(dt=dt),
     "astsmc-equal-slope": lambda dt: ASTSMC(n=STSMC().slope, dt=dt),
     "astsmc-slow-adaptation": lambda dt: ASTSMC(kappa=KAPPA_RAD, dt=dt),
-    "pid": lambda dt: PID(dt=dt),
+    "pid-conservative": lambda dt: PID(dt=dt),
+    "pid-tuned": lambda dt: PID(**tuned_pid_gains(), feedforward=True, dt=dt),
     "smc": lambda dt: BoundaryLayerSMC(dt=dt),
     "zero": lambda dt: ZeroPolicy(dt=dt),
     "dob": lambda dt: DOBServo(dt=dt),

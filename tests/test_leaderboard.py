@@ -34,7 +34,7 @@ REQUIRED = {
 def small(tmp_path_factory):
     out = tmp_path_factory.mktemp("lb")
     rows = leaderboard.run(
-        ["zero", "astsmc", "pid"], ["paper-nominal", "randomized-test"], episodes=3, show_progress=False
+        ["zero", "astsmc", "pid-conservative"], ["paper-nominal", "randomized-test"], episodes=3, show_progress=False
     )
     leaderboard.write_outputs(rows, out, "astsmc-leaderboard --episodes 3")
     return out, rows
@@ -79,6 +79,26 @@ def test_committed_leaderboard_and_readme_headline_are_reproduced_exactly_from_t
     assert table_rows(fresh) == table_rows(committed)
     readme = read_block(ROOT / "README.md", leaderboard.HEADLINE_START, leaderboard.HEADLINE_END)
     assert readme == leaderboard.headline_block(rows)
+    # the oracle is the floor estimate: within its suite's budget, and no row within budget below
+    # it by more than the noise of the paired comparison
+    for suite in SUITES:
+        group = [r for r in rows if r["suite"] == suite]
+        oracle = next(r for r in group if r["policy"] == "oracle")
+        assert oracle["within_budget"] is not False
+        for r in group:
+            if r["within_budget"] is not False and r is not oracle:
+                d = leaderboard.paired_vs(oracle, r)
+                slack = 0.0 if d is None else max(d["ci95_deg"], 0.0)
+                assert r["rms_mean_deg"] >= oracle["rms_mean_deg"] - slack, (suite, r["policy"])
+
+
+@pytest.mark.slow
+def test_processes_give_the_same_rows_as_one():
+    policies, suites = ["astsmc", "pid-conservative", "residual-sac"], ["paper-nominal", "realistic-test"]
+    one = leaderboard.run(policies, suites, episodes=4, show_progress=False, jobs=1)
+    two = leaderboard.run(policies, suites, episodes=4, show_progress=False, jobs=2)
+    strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in one]
+    assert strip == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in two]
 
 
 def test_suite_seeds_are_test_seeds_and_training_ranges_are_disjoint_from_them():
@@ -180,7 +200,7 @@ def test_an_interrupted_write_leaves_no_half_written_output(tmp_path):
 @pytest.mark.parametrize(
     ("spec", "label"),
     [
-        ("pid", "pid"),
+        ("pid-conservative", "pid-conservative"),
         ("residual:runs/sac0/best_model.zip", "sac0"),
         ("residual:runs/sac0/final_model.zip", "sac0"),
         ("sb3:models/my-agent.zip:SAC", "my-agent"),

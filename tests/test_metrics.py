@@ -135,9 +135,9 @@ def test_squared_error_since_jump_refuses_bad_edges():
 def test_error_profile_prints_the_split_that_sums_to_the_rms(capsys):
     from astsmc_eval.analysis import error_profile
 
-    assert error_profile.main(["pid", "--episodes", "2"]) == 0
+    assert error_profile.main(["pid-conservative", "--episodes", "2"]) == 0
     rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
-    assert [r[:2] for r in rows] == [["pid", "1"], ["pid", "2"], ["pid", "3"]]
-    binned, joint_rms = error_profile.profile("pid", str(error_profile.VALIDATION_SUITE), 2)
+    assert [r[:2] for r in rows] == [["pid-conservative", "1"], ["pid-conservative", "2"], ["pid-conservative", "3"]]
+    binned, joint_rms = error_profile.profile("pid-conservative", str(error_profile.VALIDATION_SUITE), 2)
     np.testing.assert_allclose([float(r[-1]) for r in rows], joint_rms, atol=5e-4)
     assert np.all(binned.sum(axis=1) / 10.0 >= (joint_rms**2) * 0.99)  # mean of MS >= (mean of RMS)^2

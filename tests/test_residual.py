@@ -324,10 +324,10 @@ def test_oracle_residual_bounds():
     from astsmc_eval.policies import make_policy
 
     seeds = [900_000, 900_001]
-    none = rollout(OracleResidual(make_policy("pid"), 0.0), "randomized", seeds)
+    none = rollout(OracleResidual(make_policy("pid-conservative"), 0.0), "randomized", seeds)
     np.testing.assert_array_equal(none.error, rollout(ASTSMC(), "randomized", seeds).error)
-    full = rollout(OracleResidual(make_policy("pid"), 1e9, decision_period=1), "randomized", seeds)
-    target = rollout(make_policy("pid"), "randomized", seeds)
+    full = rollout(OracleResidual(make_policy("pid-conservative"), 1e9, decision_period=1), "randomized", seeds)
+    target = rollout(make_policy("pid-conservative"), "randomized", seeds)
     np.testing.assert_allclose(full.rms(), target.rms(), rtol=1e-6)
 
 
@@ -344,5 +344,5 @@ def test_the_adaptation_is_what_stops_the_oracle():
         return float(metrics.rms_score(rollout(policy, "randomized", seeds).error).mean())
 
     astsmc = score(ASTSMC())
-    assert score(OracleResidual(make_policy("pid"), 10.0, kappa=2.0)) > astsmc
-    assert score(OracleResidual(make_policy("pid"), 10.0, kappa=KAPPA_RAD)) < 0.7 * astsmc
+    assert score(OracleResidual(make_policy("pid-conservative"), 10.0, kappa=2.0)) > astsmc
+    assert score(OracleResidual(make_policy("pid-conservative"), 10.0, kappa=KAPPA_RAD)) < 0.7 * astsmc

@@ -99,7 +99,7 @@ def parser() -> Parser:
     p.add_argument("--limit", type=float, default=3.0, help="bang-off residual limit [V]")
     p.add_argument("--off", type=float, default=3.0, help="error below which the bang-off residual is off [deg]")
     p.add_argument("--lead", type=float, default=0.05, help="bang-off prediction horizon of the error [s]")
-    p.add_argument("--target", default="pid", help="the oracle's target controller (a policy name)")
+    p.add_argument("--target", default="pid-conservative", help="the oracle's target controller (a policy name)")
     return p
 
 

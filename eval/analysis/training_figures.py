@@ -54,7 +54,7 @@ def _levels(policy: ResidualAgentPolicy, episodes: Suite) -> list[tuple[str, flo
     if policy.controller is not None and not np.array_equal(policy.controller.kappa, ASTSMC().kappa):
         kappa = float(policy.controller.kappa[0])
         refs.append((f"base alone (ASTSMC, kappa {kappa:.3g})", policy.controller, "tab:cyan"))
-    refs.append(("PID", make_policy("pid"), "tab:green"))
+    refs.append(("PID", make_policy("pid-conservative"), "tab:green"))
     return [
         (label, float(metrics.rms_score(rollout(p, episodes.scenario, episodes.seeds).error).mean()), colour)
         for label, p, colour in refs
