@@ -17,6 +17,7 @@ COMMANDS = [
     ("astsmc_eval.reproduce", "astsmc-reproduce"),
     ("astsmc_train", "astsmc-train"),
     ("astsmc_eval.analysis.cli", "astsmc-analysis"),
+    ("astsmc_eval.tune", "astsmc-tune"),
 ]
 
 
@@ -46,7 +47,8 @@ def test_a_users_own_train_eval_and_baselines_files_do_not_shadow_the_commands(m
 
 @pytest.mark.parametrize(("module", "prog"), COMMANDS)
 def test_every_command_gives_one_line_and_status_2_for_an_unknown_option(module, prog, tmp_path):
-    required = ["--out", "x"] if prog == "astsmc-train" else []  # else argparse names the missing --out first
+    # else argparse names a missing required argument first
+    required = {"astsmc-train": ["--out", "x"], "astsmc-tune": ["pid"]}.get(prog, [])
     res = python(["-m", module, *required, "--no-such-option"], tmp_path)
     err = res.stderr.strip().splitlines()
     assert res.returncode == 2 and len(err) == 1, res.stderr

@@ -159,7 +159,7 @@ def test_bad_schedule_and_bad_env_kwargs_in_a_models_config(tmp_path, smoke, cap
     assert not (tmp_path / "b").exists()  # refused before the run's folder was written
     many = write_config(tmp_path / "many.yml", eval_episodes=10_000)
     assert main(["--out", str(tmp_path / "c"), "--config", str(many), "--no-progress"]) == 2
-    assert "eval_episodes: episodes: suite 'randomized-validation' has 16 episodes, asked for 10000" in (
+    assert "eval_episodes: episodes: suite 'randomized-validation' has 100 episodes, asked for 10000" in (
         capsys.readouterr().err
     )
     model = tmp_path / "m"
