@@ -93,16 +93,22 @@ PID_BANDWIDTH = np.array([10.0, 8.0, 55.0])
 PID_GAINS = pid_gains(PID_BANDWIDTH)
 
 
-def tuned_pid_gains(name: str = TUNED_PID_FILE) -> dict[str, np.ndarray]:
+def tuned_pid_gains(suite: str | None = None) -> dict[str, np.ndarray]:
     """The gains of the shipped ``pid-tuned`` row [V/deg, V/(deg s), V s/deg], read as plain
     JSON from this package's ``tuned/`` folder (``astsmc-tune`` wrote it; its ``command`` key
-    says how, docs/leaderboard.md with which budget).
+    says how, docs/leaderboard.md with which budget): ``pid-tuned-SUITE.json``, tuned on the
+    validation twin of test suite ``suite``, when there is one, else ``pid-tuned.json``, tuned
+    on all four validation twins at once (for the paper's suites and any other).
 
     Raises:
         ValueError: naming the file, when it is missing, not JSON, or its gains are not three
             finite non-negative numbers each (kp positive).
     """
-    path = importlib.resources.files("astsmc_baselines").joinpath("tuned", name)
+    folder = importlib.resources.files("astsmc_baselines").joinpath("tuned")
+    name = (
+        f"pid-tuned-{suite}.json" if suite and folder.joinpath(f"pid-tuned-{suite}.json").is_file() else TUNED_PID_FILE
+    )
+    path = folder.joinpath(name)
     where = f"tuned gains {name!r}"
     try:
         data = json.loads(path.read_text())

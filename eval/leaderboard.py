@@ -142,7 +142,7 @@ def evaluate(policy_spec: str, suite: Suite, progress: Any = None) -> dict[str, 
     """
     env = suite.env_settings
     dt = env["dt"]
-    policy = make_policy(policy_spec, dt=dt)
+    policy = make_policy(policy_spec, dt=dt, suite=suite.name)
     if hasattr(policy, "reset"):
         policy.reset()
     t0 = time.perf_counter()

@@ -47,18 +47,19 @@ from astsmc_gym.residual_env import ResidualSettings, residual_settings
 
 __all__ = ["BUILTIN", "load_residual_agent", "make_policy", "needs_rl", "policy_label", "shipped_dir", "shipped_models"]
 
-#: factories of the built-in policies, given the control period [s]
-BUILTIN: dict[str, Callable[[float], BatchedPolicy]] = {
-    "stsmc": lambda dt: STSMC(dt=dt),
-    "astsmc": lambda dt: ASTSMC(dt=dt),
-    "astsmc-equal-slope": lambda dt: ASTSMC(n=STSMC().slope, dt=dt),
-    "astsmc-slow-adaptation": lambda dt: ASTSMC(kappa=KAPPA_RAD, dt=dt),
-    "pid-conservative": lambda dt: PID(dt=dt),
-    "pid-tuned": lambda dt: PID(**tuned_pid_gains(), feedforward=True, dt=dt),
-    "smc": lambda dt: BoundaryLayerSMC(dt=dt),
-    "zero": lambda dt: ZeroPolicy(dt=dt),
-    "dob": lambda dt: DOBServo(dt=dt),
-    "oracle": lambda dt: OracleServo(dt=dt),
+#: factories of the built-in policies, given the control period [s] and the suite they are
+#: scored on (only ``pid-tuned`` uses it: its gains were tuned per test suite, on its validation twin)
+BUILTIN: dict[str, Callable[[float, str | None], BatchedPolicy]] = {
+    "stsmc": lambda dt, suite=None: STSMC(dt=dt),
+    "astsmc": lambda dt, suite=None: ASTSMC(dt=dt),
+    "astsmc-equal-slope": lambda dt, suite=None: ASTSMC(n=STSMC().slope, dt=dt),
+    "astsmc-slow-adaptation": lambda dt, suite=None: ASTSMC(kappa=KAPPA_RAD, dt=dt),
+    "pid-conservative": lambda dt, suite=None: PID(dt=dt),
+    "pid-tuned": lambda dt, suite=None: PID(**tuned_pid_gains(suite), feedforward=True, dt=dt),
+    "smc": lambda dt, suite=None: BoundaryLayerSMC(dt=dt),
+    "zero": lambda dt, suite=None: ZeroPolicy(dt=dt),
+    "dob": lambda dt, suite=None: DOBServo(dt=dt),
+    "oracle": lambda dt, suite=None: OracleServo(dt=dt),
 }
 
 
@@ -142,8 +143,9 @@ def _load_member(p: Path) -> tuple[Any, Any, bool]:
     return load_sb3_policy(p), settings, bool(cfg.get("per_joint", False))
 
 
-def make_policy(spec: str, dt: float = DT) -> Any:
-    """A policy object from a spec (see the module docstring).
+def make_policy(spec: str, dt: float = DT, suite: str | None = None) -> Any:
+    """A policy object from a spec (see the module docstring), for a control period ``dt`` [s]
+    and, where a policy has per-suite settings (``pid-tuned``), the suite it will be scored on.
 
     Raises:
         ValueError: one line naming the spec and what is valid, for an unknown name, a
@@ -153,7 +155,7 @@ def make_policy(spec: str, dt: float = DT) -> Any:
     if not isinstance(spec, str) or not spec:
         raise ValueError(f"policy: expected a name, sb3:PATH or module:attribute, got {spec!r}")
     if spec in BUILTIN:
-        return BUILTIN[spec](dt)
+        return BUILTIN[spec](dt, suite)
     if spec in shipped_models():
         return load_residual_agent(shipped_models()[spec], dt)
     if spec.startswith("residual:"):

@@ -41,18 +41,20 @@ so that each suite weighs the same whatever its scale (the step suites' RMS of 5
 otherwise drown the tracking suite's hundredths); ``--objective deg`` uses the plain mean of
 RMS_s [deg]. A suite with a ``tv_budget`` B_s [V/s] bounds the mean total variation of the
 command per second, TV_s(g) = mean over episodes and joints of sum_k |u_{k+1} - u_k| / (K_s
-dt_s) (``metrics.tv_rate(r.u, r.dt).mean()``). Gains with TV_s > B_s on any suite are
-**infeasible** and scored
+dt_s) (``metrics.tv_rate(r.u, r.dt).mean()``). Gains with TV_s > m B_s on any suite are
+**infeasible** (m = ``--budget-margin``, default 0.9: gains tuned to the edge of a budget on
+the validation episodes went over it on the test episodes) and scored
 
 .. math::
 
-    J(g) = 10^6 + \sum_s \max\left(0,\ \frac{TV_s(g)}{B_s} - 1\right)
+    J(g) = 10^6 + \sum_s \max\left(0,\ \frac{TV_s(g)}{m B_s} - 1\right)
 
 which ranks them behind every feasible trial and, among themselves, by how far they exceed
 their budgets as fractions of each budget (budgets differ by 25x between suites), giving TPE a
-way back towards the feasible gains. Trial 0 is the controller's shipped default gains
-(clipped into the space; ``--no-start`` leaves it out), so a study never ends worse than the
-shipped design on its own objective. The best trial is the feasible trial of lowest J (the
+way back towards the feasible gains. The first trials are hand-made designs (clipped into the
+space; ``--no-start`` leaves them out): the controller's shipped gains and, for the PID, 4x
+its bandwidths, what a user tries in a few minutes. A study therefore never ends worse than
+those on its own objective. The best trial is the feasible trial of lowest J (the
 lowest trial number on a tie); when no trial is feasible the study ends with status 2 and one
 line saying so (trials.csv is still written, best.json not).
 
@@ -109,7 +111,7 @@ from importlib.resources import as_file, files
 from pathlib import Path
 from typing import Any
 
-from astsmc_baselines.classical import PID, PID_BANDWIDTH, PID_GAINS
+from astsmc_baselines.classical import PID, PID_BANDWIDTH, PID_GAINS, pid_gains
 from astsmc_baselines.smc import ASTSMC
 from astsmc_eval.cli import Parser, positive_int
 from astsmc_eval.cli import run as cli_run
@@ -171,12 +173,13 @@ class Method:
     params: tuple[Param, ...]
     fixed: Mapping[str, Any]
     build: Callable[[Mapping[str, list[float]], Suite], Any]
-    default: Callable[[], Mapping[str, Any]] = dict
+    default: Callable[[], Sequence[Mapping[str, Any]]] = tuple
 
-    def defaults(self) -> dict[str, list[float]] | None:
-        """The controller's shipped default gains (name -> 3 floats), trial 0 of a study."""
-        d = self.default()
-        return {p.name: [float(x) for x in d[p.name]] for p in self.params} if d else None
+    def defaults(self) -> list[dict[str, list[float]]]:
+        """The hand-made designs a study starts from (name -> 3 floats each), its first trials:
+        the controller's shipped gains and what a user tries in a few minutes.
+        """
+        return [{p.name: [float(x) for x in d[p.name]] for p in self.params} for d in self.default()]
 
 
 def _build_pid(gains: Mapping[str, list[float]], suite: Suite) -> PID:
@@ -199,21 +202,21 @@ METHODS: dict[str, Method] = {
         params=(Param("kp", "V/deg", True), Param("ki", "V/(deg s)", False), Param("kd", "V s/deg", False)),
         fixed={"feedforward": True},
         build=_build_pid,
-        default=lambda: PID_GAINS,
+        default=lambda: (PID_GAINS, pid_gains(4.0 * PID_BANDWIDTH)),  # the shipped PID, 4x its bandwidths
     ),
     "pid-bandwidth": Method(
         name="pid-bandwidth",
         params=(Param("w", "rad/s", True),),
         fixed={"feedforward": True},
         build=_build_pid_bandwidth,
-        default=lambda: {"w": PID_BANDWIDTH},
+        default=lambda: ({"w": PID_BANDWIDTH}, {"w": 4.0 * PID_BANDWIDTH}),
     ),
     "dob": Method(
         name="dob",
         params=(Param("wc", "rad/s", True), Param("wo", "rad/s", True)),
         fixed={},
         build=_build_dob,
-        default=lambda: __import__("astsmc_baselines.dob", fromlist=["DOB_BANDWIDTHS"]).DOB_BANDWIDTHS,
+        default=lambda: (__import__("astsmc_baselines.dob", fromlist=["DOB_BANDWIDTHS"]).DOB_BANDWIDTHS,),
     ),
 }
 
@@ -234,6 +237,11 @@ class SearchSpace:
 
     method: str
     params: dict[str, Range] = field(default_factory=dict)
+
+    def clip(self, name: str, values: Sequence[float]) -> list[float]:
+        """``values`` (3, one per joint) of gain ``name`` clipped into the space's range."""
+        r = self.params[name]
+        return [min(max(float(values[j]), r.low[j]), r.high[j]) for j in range(N_JOINTS)]
 
     def as_data(self) -> dict[str, Any]:
         """The written form (what the YAML file holds)."""
@@ -374,12 +382,18 @@ def evaluate(method: Method, gains: Mapping[str, list[float]], suites: Sequence[
 
 
 def score(
-    result: Mapping[str, Mapping[str, float]], suites: Sequence[Suite], reference: Mapping[str, float] | None = None
+    result: Mapping[str, Mapping[str, float]],
+    suites: Sequence[Suite],
+    reference: Mapping[str, float] | None = None,
+    margin: float = 1.0,
 ) -> tuple[float, bool]:
     """The objective J (module docstring) of an :func:`evaluate` result and whether it is
-    feasible; with ``reference`` (suite -> RMS [deg]) each suite's RMS is divided by it first.
+    feasible; with ``reference`` (suite -> RMS [deg]) each suite's RMS is divided by it first;
+    feasible means TV(u) <= ``margin`` x the suite's budget.
     """
-    excess = sum(max(0.0, result["tv_u"][s.name] / s.tv_budget - 1.0) for s in suites if s.tv_budget is not None)
+    excess = sum(
+        max(0.0, result["tv_u"][s.name] / (margin * s.tv_budget) - 1.0) for s in suites if s.tv_budget is not None
+    )
     if excess > 0:
         return INFEASIBLE + excess, False
     values = [result["rms_deg"][s.name] / (1.0 if reference is None else reference[s.name]) for s in suites]
@@ -407,10 +421,12 @@ def study(
     seed: int,
     on_trial: Callable[[list[dict[str, Any]]], None] | None = None,
     reference: Mapping[str, float] | None = None,
-    start: Mapping[str, list[float]] | None = None,
+    starts: Sequence[Mapping[str, list[float]]] = (),
+    margin: float = 1.0,
 ) -> list[dict[str, Any]]:
     """Run ``trials`` trials of TPE (seed ``seed``) minimising J (relative to ``reference``
-    when given); ``start``, gains inside the space, is trial 0. Returns one record per trial:
+    when given); ``starts``, gains inside the space, are the first trials. Returns one record
+    per trial:
     ``number``, the sampled gains (``kp_joint1`` ...), ``gains`` (name -> 3 floats),
     ``objective``, ``rms_deg``, ``tv_u``, ``feasible``, ``wall_time_s``. ``on_trial(records)``
     is called after each trial.
@@ -418,7 +434,7 @@ def study(
     optuna = _require_optuna()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     opt = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=seed))
-    if start is not None:
+    for start in starts:
         opt.enqueue_trial({f"{name}_joint{j + 1}": float(v[j]) for name, v in start.items() for j in range(N_JOINTS)})
     records: list[dict[str, Any]] = []
 
@@ -429,7 +445,7 @@ def study(
         }
         t0 = time.perf_counter()
         result = evaluate(method, gains, suites)
-        value, feasible = score(result, suites, reference)
+        value, feasible = score(result, suites, reference, margin)
         trial.set_user_attr("feasible", feasible)
         trial.set_user_attr("rms_deg", result["rms_deg"])
         trial.set_user_attr("tv_u", result["tv_u"])
@@ -551,6 +567,17 @@ def _check_gains_file(path: str) -> Path:
     return p
 
 
+def _fraction(text: str) -> float:
+    """An argparse ``type``: a number in (0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return value
+
+
 def parser() -> Parser:
     """The command line of ``astsmc-tune``."""
     p = Parser(
@@ -574,7 +601,18 @@ def parser() -> Parser:
         help="relative (default): the mean over suites of RMS / ASTSMC's RMS, so every suite weighs the same; "
         "deg: the mean RMS [deg]",
     )
-    p.add_argument("--no-start", action="store_true", help="do not make the controller's shipped default gains trial 0")
+    p.add_argument(
+        "--budget-margin",
+        type=_fraction,
+        default=0.9,
+        help="a trial is feasible when its TV(u) is at most this fraction of each suite's budget (default 0.9: "
+        "room for the test episodes' spread)",
+    )
+    p.add_argument(
+        "--no-start",
+        action="store_true",
+        help="do not start from the hand-made designs (the shipped gains, 4x their bandwidths)",
+    )
     p.add_argument("--trials", type=positive_int, default=64, help="number of trials (default: 64)")
     p.add_argument("--episodes", type=positive_int, help="use only the first K episodes of each suite (default: all)")
     p.add_argument("--seed", type=_seed, default=0, help="seed of the TPE sampler (default: 0)")
@@ -617,13 +655,15 @@ def _main(args: Any, argv: Sequence[str] | None) -> int:
             print(f"trial {n} ({n + 1}/{args.trials}): {status}, {r['wall_time_s']:.1f} s; {best}", flush=True)
 
     reference = astsmc_reference(suites) if args.objective == "relative" else None
-    start = None if args.no_start else method.defaults()
-    if start is not None:  # clipped into the space (e.g. a kd of 0 to a log range's floor)
-        start = {
+    starts = [] if args.no_start else method.defaults()[: args.trials]
+    starts = [  # clipped into the space (e.g. a kd of 0 to a log range's floor)
+        {
             k: [min(max(v[j], space.params[k].low[j]), space.params[k].high[j]) for j in range(N_JOINTS)]
-            for k, v in start.items()
+            for k, v in s.items()
         }
-    records = study(method, space, suites, args.trials, args.seed, on_trial, reference, start)
+        for s in starts
+    ]
+    records = study(method, space, suites, args.trials, args.seed, on_trial, reference, starts, args.budget_margin)
     wall = time.perf_counter() - t_start
     title = f"{method.name}: {args.trials} trials x {len(suites)} suite(s) = {evaluations} evaluations"
     title += "\n" + ", ".join(episodes)
@@ -652,7 +692,8 @@ def _main(args: Any, argv: Sequence[str] | None) -> int:
         "objective_value": best["objective"],
         "objective_deg": best["objective"] if reference is None else None,
         "astsmc_rms_deg": reference,
-        "start": start,
+        "starts": starts,
+        "budget_margin": args.budget_margin,
         "trial": best["number"],
         "trials": args.trials,
         "episodes_per_suite": args.episodes,

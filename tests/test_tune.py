@@ -20,7 +20,18 @@ from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.suites import get_suite
 
-SMALL = ["--trials", "3", "--episodes", "2", "--no-progress", "--objective", "deg", "--no-start"]
+SMALL = [
+    "--trials",
+    "3",
+    "--episodes",
+    "2",
+    "--no-progress",
+    "--objective",
+    "deg",
+    "--no-start",
+    "--budget-margin",
+    "1",
+]
 
 
 def suite_file(
@@ -212,6 +223,9 @@ def test_score_ranks_any_excess_behind_any_rms():
     budget = suites[0].tv_budget
     assert budget is not None
     assert tune.score({"rms_deg": {suites[0].name: 1e5}, "tv_u": {suites[0].name: budget}}, suites) == (1e5, True)
+    within = {"rms_deg": {suites[0].name: 1.0}, "tv_u": {suites[0].name: 0.8 * budget}}
+    assert tune.score(within, suites, margin=0.9) == (1.0, True)
+    assert tune.score(within, suites, margin=0.5) == (tune.INFEASIBLE + 0.8 / 0.5 - 1.0, False)
     worse = tune.score({"rms_deg": {suites[0].name: 0.0}, "tv_u": {suites[0].name: budget + 1e-9}}, suites)
     assert worse[1] is False and worse[0] > 1e5
 
@@ -289,36 +303,62 @@ def test_the_relative_objective_divides_by_astsmcs_rms_and_trial_0_is_the_shippe
     assert [float(rows[0][f"kp_joint{j}"]) for j in (1, 2, 3)] == PID_GAINS["kp"].tolist()  # trial 0: shipped
 
 
-def test_the_shipped_tuned_gains_load_and_name_their_command():
+TUNED = Path(__file__).resolve().parents[1] / "baselines" / "tuned"
+SHIPPED = sorted(TUNED.glob("pid-tuned*.json"))
+
+
+def test_every_test_suite_has_its_tuned_gains_and_the_rest_the_shared_ones():
     from astsmc_baselines.classical import tuned_pid_gains
     from astsmc_eval.policies import make_policy
+    from astsmc_gym.suites import VALIDATION_TWINS
 
-    data = json.loads((Path(__file__).resolve().parents[1] / "baselines" / "tuned" / "pid-tuned.json").read_text())
-    gains = tuned_pid_gains()
-    expected = pid_gains(data["w"]) if data["method"] == "pid-bandwidth" else data
-    for k in ("kp", "ki", "kd"):
-        np.testing.assert_array_equal(gains[k], expected[k])
-    assert data["command"].startswith("astsmc-tune ") and data["trials"] == 64
-    pid = make_policy("pid-tuned")
-    assert pid.feedforward and np.array_equal(pid.kp, gains["kp"])
+    assert {p.name for p in SHIPPED} == {"pid-tuned.json", *(f"pid-tuned-{s}.json" for s in VALIDATION_TWINS)}
+    for path in SHIPPED:
+        data = json.loads(path.read_text())
+        suite = path.stem.removeprefix("pid-tuned-") if path.stem != "pid-tuned" else None
+        gains = tuned_pid_gains(suite)
+        for k, v in pid_gains(data["w"]).items():
+            np.testing.assert_array_equal(gains[k], v)
+        assert data["command"].startswith("astsmc-tune pid-bandwidth ") and data["trials"] == 64
+        if suite is not None:  # tuned on that suite's validation twin alone
+            assert data["suites"] == [VALIDATION_TWINS[suite].stem]
+        pid = make_policy("pid-tuned", suite=suite)
+        assert pid.feedforward and np.array_equal(pid.kp, gains["kp"])
+    shared = tuned_pid_gains()["kp"]
+    assert np.array_equal(tuned_pid_gains("paper-nominal")["kp"], shared)  # no twin: the shared gains
+    assert np.array_equal(tuned_pid_gains("../../etc/passwd")["kp"], shared)  # a name, never a path
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_the_shipped_gains_are_the_best_feasible_trial_of_their_study(path):
+    data = json.loads(path.read_text())
+    with open(path.with_suffix(".trials.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == data["trials"] == 64
+    best = min((r for r in rows if r["feasible"] == "true"), key=lambda r: (float(r["objective"]), int(r["number"])))
+    assert data["w"] == [float(best[f"w_joint{j}"]) for j in (1, 2, 3)]
+    assert data["objective_value"] == float(best["objective"])
 
 
 @pytest.mark.slow
-def test_the_shipped_tuned_gains_are_what_their_command_gives(tmp_path, capsys):
-    """Reruns the shipped study's own command (64 trials on the four validation twins, a few
-    minutes) and checks that it finds exactly the shipped gains.
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_a_small_budget_replays_the_shipped_studys_first_trials(path, tmp_path, capsys):
+    """The shipped study's own command, with --trials 4: its trials are the shipped
+    trials.csv's first four, bit for bit (the study is deterministic for its seed).
     """
-    data = json.loads((Path(__file__).resolve().parents[1] / "baselines" / "tuned" / "pid-tuned.json").read_text())
+    data = json.loads(path.read_text())
     argv = shlex.split(data["command"])[1:]
-    keep = [
-        a
-        for i, a in enumerate(argv)
-        if a not in ("--out", "--write-gains") and argv[i - 1] not in ("--out", "--write-gains")
-    ]
+    keep = [a for i, a in enumerate(argv) if a not in OUT_FLAGS and argv[i - 1] not in OUT_FLAGS]
+    keep[keep.index("--trials") + 1] = "4"
     status, _, err = tune_main(capsys, *keep, "--out", tmp_path / "again", "--no-progress")
     assert status == 0, err
-    again = json.loads((tmp_path / "again" / "best.json").read_text())
-    for k in ("w", "kp", "ki", "kd"):
-        if k in data:
-            assert again[k] == data[k]
-    assert again["objective_value"] == data["objective_value"]
+    with open(path.with_suffix(".trials.csv"), newline="") as f:
+        shipped = list(csv.DictReader(f))[:4]
+    again = read_trials(tmp_path / "again")
+    drop = {"wall_time_s"}
+    assert [{k: v for k, v in r.items() if k not in drop} for r in again] == [
+        {k: v for k, v in r.items() if k not in drop} for r in shipped
+    ]
+
+
+OUT_FLAGS = ("--out", "--write-gains")
