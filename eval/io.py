@@ -11,7 +11,15 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["check_out_dir", "read_block", "replace_block", "write_atomic", "write_json_atomic", "write_with"]
+__all__ = [
+    "check_out_dir",
+    "check_writable",
+    "read_block",
+    "replace_block",
+    "write_atomic",
+    "write_json_atomic",
+    "write_with",
+]
 
 
 def write_with(path: str | Path, writer: Callable[[str], None]) -> Path:
@@ -79,11 +87,24 @@ def check_out_dir(path: str | Path) -> Path:
     Raises:
         ValueError: naming ``path`` when it is a file, lies under a file, or is not writable.
     """
+    return check_writable(path, "--out", "a folder")
+
+
+def check_writable(path: str | Path, flag: str, expected: str, *, is_file: bool = False) -> Path:
+    """Check, without writing, that ``path`` (a folder, or a file with ``is_file``) can be
+    written: its nearest existing ancestor (itself, for a folder) is a writable folder.
+
+    Raises:
+        ValueError: ``FLAG: PATH ...; expected EXPECTED`` when it is the wrong kind, lies under
+            a file, or is not writable.
+    """
     p = Path(path)
-    existing = next(q for q in (p, *p.absolute().parents) if q.exists())
+    if is_file and p.is_dir():
+        raise ValueError(f"{flag}: {str(p)!r} is a folder; expected {expected}")
+    existing = next(q for q in ((p.parent if is_file else p), *p.absolute().parents) if q.exists())
     if not existing.is_dir():
         what = "is a file" if existing == p else f"lies under the file {str(existing)!r}"
-        raise ValueError(f"--out: {str(p)!r} {what}; expected a folder")
+        raise ValueError(f"{flag}: {str(p)!r} {what}; expected {expected}")
     if not os.access(existing, os.W_OK | os.X_OK):
-        raise ValueError(f"--out: {str(p)!r} is not writable ({str(existing)!r} refuses new files)")
+        raise ValueError(f"{flag}: {str(p)!r} is not writable ({str(existing)!r} refuses new files)")
     return p

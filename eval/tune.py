@@ -101,7 +101,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import os
 import shlex
 import sys
 import time
@@ -115,7 +114,7 @@ from astsmc_baselines.classical import PID, PID_BANDWIDTH, PID_GAINS, pid_gains
 from astsmc_baselines.smc import ASTSMC
 from astsmc_eval.cli import Parser, positive_int
 from astsmc_eval.cli import run as cli_run
-from astsmc_eval.io import check_out_dir, write_atomic, write_json_atomic, write_with
+from astsmc_eval.io import check_out_dir, check_writable, write_atomic, write_json_atomic, write_with
 from astsmc_gym import metrics
 from astsmc_gym.datafiles import read_data_file
 from astsmc_gym.evaluation import rollout
@@ -557,14 +556,7 @@ def _check_gains_file(path: str) -> Path:
     p = Path(path)
     if p.suffix.lower() != ".json":
         raise ValueError(f"--write-gains: expected a .json file, got {path!r}")
-    if p.is_dir():
-        raise ValueError(f"--write-gains: {path!r} is a folder; expected a .json file")
-    existing = next(q for q in (p.parent, *p.absolute().parents) if q.exists())
-    if not existing.is_dir():
-        raise ValueError(f"--write-gains: {path!r} lies under the file {str(existing)!r}; expected a .json file")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise ValueError(f"--write-gains: {path!r} is not writable ({str(existing)!r} refuses new files)")
-    return p
+    return check_writable(p, "--write-gains", "a .json file", is_file=True)
 
 
 def _fraction(text: str) -> float:
