@@ -161,6 +161,7 @@ def test_the_fast_path_is_active_on_the_pinned_numba_range():
     assert type(plant.advance).__name__ == "_NoAliasDispatcher"
 
 
+@pytest.mark.slow  # a fresh interpreter per case
 @pytest.mark.parametrize(
     ("patch", "reason"),
     [

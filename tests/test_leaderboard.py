@@ -226,6 +226,7 @@ def run_without_rl(args: list[str], tmp_path: Path) -> subprocess.CompletedProce
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
 
 
+@pytest.mark.slow  # a fresh interpreter per case
 def test_a_core_install_ranks_the_builtin_policies_and_says_how_to_add_the_models(tmp_path):
     res = run_without_rl(["--suites", "paper-nominal", "--out", "out", "--no-progress"], tmp_path)
     assert res.returncode == 0, res.stderr
@@ -235,6 +236,7 @@ def test_a_core_install_ranks_the_builtin_policies_and_says_how_to_add_the_model
     assert ranked == set(BUILTIN)
 
 
+@pytest.mark.slow  # a fresh interpreter per case
 def test_a_core_install_refuses_a_model_in_one_line(tmp_path):
     res = run_without_rl(["--policies", "residual-sac", "--suites", "paper-nominal", "--out", "out"], tmp_path)
     err = res.stderr.strip().splitlines()

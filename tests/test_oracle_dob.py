@@ -165,3 +165,21 @@ def test_suite_env_settings_reach_the_rollout(tmp_path):
     assert s.env_settings == {"dt": 0.002, "u_max": 5.0, "obs_noise": (0.05, 0.5)}
     r = rollout(PID(dt=0.002), s.scenario, s.seeds, **s.env_settings)
     assert r.error.shape[1] == 5000 and np.abs(r.u).max() <= 5.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["randomized-test", "ood", "tracking-test", "realistic-test"])
+def test_a_gain_choice_a_user_finds_in_minutes_does_not_beat_the_tuned_pid(name):
+    """4x the conservative PID's bandwidths, with and without feed-forward: over the budget, or
+    not better than pid-tuned on the suite's episodes (paired 95 % interval).
+    """
+    from astsmc_eval.policies import make_policy
+
+    s = get_suite(name)
+    r = rollout(make_policy("pid-tuned", suite=name), s.scenario, s.seeds, **s.env_settings)
+    tuned = metrics.rms_score(r.error)
+    for ff in (False, True):
+        quick = rollout(PID.from_bandwidth([40, 32, 220], feedforward=ff), s.scenario, s.seeds, **s.env_settings)
+        if metrics.tv_rate(quick.u, quick.dt).mean() <= s.tv_budget:
+            d = metrics.paired(tuned, metrics.rms_score(quick.error))
+            assert d.mean + d.ci95 >= 0.0, (ff, d)
