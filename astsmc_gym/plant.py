@@ -215,8 +215,8 @@ class Discretization:
         m[..., 3, 2] = -omega
         m[..., 4, 5] = 1.0
         # per-matrix algorithm: batch size does not change bits. One BLAS thread: a 6x6 product
-        # gains nothing from threads, and on a loaded machine their hand-offs made 300 of these
-        # take 3.5 s instead of 4.5 ms (measured on the project's 2-core machine)
+        # gains nothing from threads, and on a loaded machine their hand-offs made these orders
+        # of magnitude slower
         with _blas().limit(limits=1, user_api="blas"):
             e = scipy.linalg.expm(m * dt)
         rows = {
