@@ -518,19 +518,25 @@ def run(
         loaded = [s.head(min(episodes, s.episodes)) for s in loaded]
     if dt is not None:
         loaded = [replace(s, dt=dt) for s in loaded]
-    for p in policies:  # fail early on a bad policy spec too
-        make_policy(p, dt=loaded[0].dt if loaded else DT)
+
+    def validate() -> None:  # fail early on a bad policy spec too
+        for p in policies:
+            make_policy(p, dt=loaded[0].dt if loaded else DT)
+
+    pairs = [(p, suite) for suite in loaded for p in policies]
+    parallel = jobs > 1 and len(pairs) > 1
+    if not parallel:
+        validate()
     total = sum(round(s.scenario.duration / s.dt) * s.episodes for s in loaded) * len(policies)
     bar = None
     if show_progress:
         from tqdm import tqdm
 
         bar = tqdm(total=total, unit="env-step", unit_scale=True, desc="leaderboard", file=sys.stderr)
-    pairs = [(p, suite) for suite in loaded for p in policies]
     rows: list[dict[str, Any]] = []
     try:
-        if jobs > 1 and len(pairs) > 1:
-            rows = _evaluate_in_processes(pairs, jobs, bar)
+        if parallel:
+            rows = _evaluate_in_processes(pairs, jobs, bar, validate)
         else:
             for p, suite in pairs:
                 if bar is not None:
@@ -559,10 +565,12 @@ def _worker_init() -> None:
         set_torch_threads(1)
 
 
-def _evaluate_in_processes(pairs: list[tuple[str, Suite]], jobs: int, bar: Any) -> list[dict[str, Any]]:
+def _evaluate_in_processes(pairs: list[tuple[str, Suite]], jobs: int, bar: Any, validate: Any) -> list[dict[str, Any]]:
     """:func:`evaluate` of every (policy, suite) pair in ``jobs`` fresh processes; rows in the
     order of ``pairs``. The learned policies go first (they take longest), which balances the
-    workers.
+    workers. ``validate()`` (the specs' check) runs in this process while the workers start:
+    loading the models here costs seconds the workers need not wait for; a bad spec cancels
+    the pending pairs and raises.
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -572,6 +580,12 @@ def _evaluate_in_processes(pairs: list[tuple[str, Suite]], jobs: int, bar: Any) 
     ctx = multiprocessing.get_context("spawn")  # no forked copy of a parent's torch or numba state
     with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init) as pool:
         futures = {pool.submit(evaluate, *pairs[i]): i for i in order}
+        try:
+            validate()
+        except ValueError:
+            for f in futures:
+                f.cancel()
+            raise
         for done in as_completed(futures):
             i = futures[done]
             out[i] = done.result()
