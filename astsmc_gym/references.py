@@ -12,6 +12,8 @@ Three kinds, all of one piecewise form per joint (so a batch may mix them):
   the first move starts from the initial angle theta_0.
 * ``"sine"``: theta_ref = offset + amplitude sin(2 pi f t + phase) [deg], with its exact
   rate [deg/s] and acceleration [deg/s^2].
+* ``"sines"``: a sum of ``components`` such sinusoids, offset + sum_c A_c sin(2 pi f_c t +
+  phi_c), each component's amplitude, frequency and phase drawn from the same distributions.
 
 A scenario's reference may also be a mixture, ``{any_of: [spec, spec, ...]}``
 (:class:`ReferenceMix`): each episode draws one of the specs with equal odds, then its
@@ -31,9 +33,11 @@ import numpy as np
 from astsmc_gym.params import ENVELOPE_DEG, N_JOINTS
 from astsmc_gym.params_dist import Param
 
-__all__ = ["REFERENCE_KINDS", "ReferenceBatch", "ReferenceMix", "ReferenceRow", "ReferenceSpec"]
+MAX_COMPONENTS = 8  #: most sinusoids a ``"sines"`` reference sums
 
-REFERENCE_KINDS = ("steps", "min-jerk", "sine")
+__all__ = ["MAX_COMPONENTS", "REFERENCE_KINDS", "ReferenceBatch", "ReferenceMix", "ReferenceRow", "ReferenceSpec"]
+
+REFERENCE_KINDS = ("steps", "min-jerk", "sine", "sines")
 _NEVER = 2**62  # a period index no episode reaches
 
 
@@ -54,6 +58,7 @@ class ReferenceSpec:
         amplitude: amplitude of the sinusoid [deg].
         frequency: frequency of the sinusoid [Hz].
         phase: phase of the sinusoid at t = 0 [rad].
+        components: number of sinusoids summed (``"sines"`` only).
 
     """
 
@@ -65,10 +70,11 @@ class ReferenceSpec:
     amplitude: Param = field(default_factory=lambda: _p(20.0))
     frequency: Param = field(default_factory=lambda: _p(0.5))
     phase: Param = field(default_factory=lambda: _p(0.0))
+    components: int = 2
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name in ("kind", "move_time"):
+            if f.name in ("kind", "move_time", "components"):
                 continue
             object.__setattr__(self, f.name, Param.parse(getattr(self, f.name), f"reference.{f.name}"))
         if self.kind not in REFERENCE_KINDS:
@@ -89,6 +95,9 @@ class ReferenceSpec:
         for name in ("target", "offset"):
             getattr(self, name).check(f"reference.{name} [deg]", min_value=-ENVELOPE_DEG, max_value=ENVELOPE_DEG)
         self.amplitude.check("reference.amplitude [deg]", min_value=0.0)
+        c = self.components
+        if isinstance(c, bool) or not isinstance(c, int | np.integer) or not 1 <= c <= MAX_COMPONENTS:
+            raise ValueError(f"reference.components: expected an integer in [1, {MAX_COMPONENTS}], got {c!r}")
         self.frequency.check("reference.frequency [Hz]", min_value=0.0)
 
     @classmethod
@@ -129,18 +138,22 @@ class ReferenceSpec:
         """Draw one episode's reference covering ``duration`` seconds at period ``dt``.
 
         Draw order: steps/min-jerk: targets, then holds; sine: offset, amplitude, frequency,
-        phase.
+        phase; sines: offset, then amplitude, frequency and phase of each component in turn.
         """
-        if self.kind == "sine":
+        if self.kind in ("sine", "sines"):
             offset = self.offset.sample(rng)
+            parts = [
+                (self.amplitude.sample(rng), 2.0 * np.pi * self.frequency.sample(rng), self.phase.sample(rng))
+                for _ in range(1 if self.kind == "sine" else self.components)
+            ]
             return ReferenceRow(
                 starts=np.zeros((N_JOINTS, 1), dtype=np.int64),
                 targets=offset[:, None],
                 move_steps=0.0,
                 dt=dt,
-                amplitude=self.amplitude.sample(rng),
-                omega=2.0 * np.pi * self.frequency.sample(rng),
-                phase=self.phase.sample(rng),
+                amplitude=np.stack([a for a, _, _ in parts], axis=1),
+                omega=np.stack([w for _, w, _ in parts], axis=1),
+                phase=np.stack([ph for _, _, ph in parts], axis=1),
             )
         shortest = max(round(float(self.hold.low.min()) / dt), 1)  # periods, as holds are rounded
         count = math.ceil(round(duration / dt) / shortest) + 1
@@ -148,7 +161,7 @@ class ReferenceSpec:
         holds = np.maximum(np.rint(self.hold.sample(rng, size=count) / dt), 1).astype(np.int64)
         starts = np.zeros_like(holds)
         starts[1:] = np.cumsum(holds[:-1], axis=0)
-        zeros = np.zeros(N_JOINTS)
+        zeros = np.zeros((N_JOINTS, 1))
         return ReferenceRow(
             starts=starts.T.copy(),
             targets=targets.T.copy(),
@@ -196,7 +209,8 @@ class ReferenceRow:
         targets: target of each segment [deg], shape ``(3, S)``.
         move_steps: duration of each move in control periods (0: steps).
         dt: control period [s].
-        amplitude, omega, phase: the sinusoid [deg], [rad/s], [rad], shape ``(3,)``.
+        amplitude, omega, phase: the sinusoids [deg], [rad/s], [rad], shape ``(3, C)`` (one
+            column per component; ``(3,)`` is read as one component).
 
     """
 
@@ -207,6 +221,11 @@ class ReferenceRow:
     amplitude: np.ndarray
     omega: np.ndarray
     phase: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "omega", "phase"):
+            v = np.asarray(getattr(self, name), dtype=np.float64)
+            object.__setattr__(self, name, np.ascontiguousarray(v.reshape(N_JOINTS, -1)))
 
     def evaluate(self, t: np.ndarray, theta0: np.ndarray) -> np.ndarray:
         """Reference at times ``t`` [s] (shape ``(K,)``, rounded to periods): array
@@ -235,9 +254,9 @@ def _point(
     targets: np.ndarray,
     theta0: float,
     move: float,
-    amp: float,
-    omega: float,
-    phase: float,
+    amp: np.ndarray,
+    omega: np.ndarray,
+    phase: np.ndarray,
     dt: float,
 ) -> tuple[int, float, float, float]:  # pragma: no cover - compiled
     """Segment index, angle [deg], rate [deg/s] and acceleration [deg/s^2] at period ``k``,
@@ -262,12 +281,13 @@ def _point(
             acc = dq * (60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T))
     else:
         pos, vel, acc = q, 0.0, 0.0
-    if amp != 0.0:
-        ph = omega * (k * dt) + phase
-        sn = np.sin(ph)
-        pos += amp * sn
-        vel += amp * omega * np.cos(ph)
-        acc -= amp * omega * omega * sn
+    for c in range(amp.shape[0]):  # the sinusoids, in order (zero amplitudes add nothing)
+        if amp[c] != 0.0:
+            ph = omega[c] * (k * dt) + phase[c]
+            sn = np.sin(ph)
+            pos += amp[c] * sn
+            vel += amp[c] * omega[c] * np.cos(ph)
+            acc -= amp[c] * omega[c] * omega[c] * sn
     return m, pos, vel, acc
 
 
@@ -366,9 +386,9 @@ class ReferenceBatch:
         self._origin = np.zeros(n, dtype=np.int64)  # global period of each episode's k = 0
         self._theta0 = np.zeros((n, N_JOINTS))
         self._move = np.zeros((n, N_JOINTS))
-        self._amp = np.zeros((n, N_JOINTS))
-        self._omega = np.zeros((n, N_JOINTS))
-        self._phase = np.zeros((n, N_JOINTS))
+        self._amp = np.zeros((n, N_JOINTS, 1))  # sinusoid components, padded with zero amplitudes
+        self._omega = np.zeros((n, N_JOINTS, 1))
+        self._phase = np.zeros((n, N_JOINTS, 1))
         self._next_switch = np.zeros((n, N_JOINTS), dtype=np.int64)  # global period
         self._episode_next = np.zeros(n, dtype=np.int64)  # each episode's earliest next switch
         self._next_event = 0
@@ -383,16 +403,24 @@ class ReferenceBatch:
                 [self._starts, np.full((self.n, N_JOINTS, pad), _NEVER, dtype=np.int64)], axis=2
             )
             self._targets = np.concatenate([self._targets, np.zeros((self.n, N_JOINTS, pad))], axis=2)
+        comps = max(r.amplitude.shape[1] for r in refs)
+        if comps > self._amp.shape[2]:
+            pad = np.zeros((self.n, N_JOINTS, comps - self._amp.shape[2]))
+            self._amp, self._omega, self._phase = (
+                np.concatenate([x, pad], axis=2) for x in (self._amp, self._omega, self._phase)
+            )
         self._starts[rows] = _NEVER
+        self._amp[rows] = 0.0
         for row, r in zip(rows, refs, strict=True):
             s = r.starts.shape[1]
             self._starts[row, :, :s] = r.starts
             self._targets[row, :, :s] = r.targets
             self._targets[row, :, s:] = r.targets[:, -1:]
             self._move[row] = r.move_steps
-            self._amp[row] = r.amplitude
-            self._omega[row] = r.omega
-            self._phase[row] = r.phase
+            c = r.amplitude.shape[1]
+            self._amp[row, :, :c] = r.amplitude
+            self._omega[row, :, :c] = r.omega
+            self._phase[row, :, :c] = r.phase
         self._theta0[rows] = theta0
         self._origin[rows] = now
         self._idx[rows] = 0

@@ -151,6 +151,71 @@ class TestSine:
         np.testing.assert_allclose(ref[:, 0, 0], 5.0 + 10.0 * np.sin(2 * np.pi * t + 0.5), rtol=0, atol=1e-12)
 
 
+# ---------------------------------------------------------------------- sums of sines
+SINES = ReferenceSpec(
+    kind="sines",
+    components=3,
+    offset={"low": -5.0, "high": 5.0},
+    amplitude={"low": 2.0, "high": 10.0},
+    frequency={"low": 0.1, "high": 2.0},
+    phase={"low": 0.0, "high": 2 * np.pi},
+)
+
+
+class TestSines:
+    @pytest.mark.parametrize("seed", range(3))
+    def test_matches_the_analytic_sum(self, seed):
+        row = SINES.sample(np.random.default_rng(seed), 10.0, DT)
+        twin = np.random.default_rng(seed)  # the documented order: offset, then each component
+        off = SINES.offset.sample(twin)
+        comps = [tuple(p.sample(twin) for p in (SINES.amplitude, SINES.frequency, SINES.phase)) for _ in range(3)]
+        _, t = grid(10.0)
+        ref = row.evaluate(t, np.zeros(3))
+        angle, rate, acc = np.full((len(t), 3), off), np.zeros((len(t), 3)), np.zeros((len(t), 3))
+        for amp, freq, ph in comps:
+            w = 2 * np.pi * freq
+            arg = w[None, :] * t[:, None] + ph[None, :]
+            angle = angle + amp * np.sin(arg)
+            rate = rate + amp * w * np.cos(arg)
+            acc = acc - amp * w**2 * np.sin(arg)
+        for got, want in ((ref[:, 0], angle), (ref[:, 1], rate), (ref[:, 2], acc)):
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * max(np.abs(want).max(), 1.0))
+
+    def test_one_component_is_the_sine_bit_for_bit(self):
+        one = ReferenceSpec(kind="sines", components=1, amplitude=7.0, frequency=0.7, phase=0.2, offset=1.0)
+        sine = ReferenceSpec(kind="sine", amplitude=7.0, frequency=0.7, phase=0.2, offset=1.0)
+        _, t = grid(4.0)
+        a = one.sample(np.random.default_rng(3), 4.0, DT).evaluate(t, np.zeros(3))
+        b = sine.sample(np.random.default_rng(3), 4.0, DT).evaluate(t, np.zeros(3))
+        np.testing.assert_array_equal(a, b)
+
+    def test_the_env_serves_a_batch_mixing_sums_and_steps_as_alone(self):
+        """A batch holding sums of sines and steps: each episode's reference is the one its
+        row evaluates alone (the batch pads the components with zero amplitudes).
+        """
+        import gymnasium as gym
+
+        mix = {"base": "randomized", "reference": {"any_of": [SINES.to_data(), {"kind": "steps"}]}}
+        venv = gym.make_vec("ThreeDofArm-v0", num_envs=4, scenario=mix)
+        obs, _ = venv.reset(seed=[1, 2, 3, 4])
+        for i, seed in enumerate([1, 2, 3, 4]):
+            env = gym.make("ThreeDofArm-v0", scenario=mix)
+            o, _ = env.reset(seed=seed)
+            np.testing.assert_array_equal(obs[i], o)
+            for _ in range(50):
+                o, *_ = env.step(np.zeros(3, np.float32))
+            ob = obs
+            for _ in range(50):
+                ob, *_ = venv.step(np.zeros((4, 3), np.float32))
+            np.testing.assert_array_equal(ob[i], o)
+            venv.reset(seed=[1, 2, 3, 4])
+
+    @pytest.mark.parametrize("bad", [0, 9, 2.5, True, "two"])
+    def test_bad_component_counts_are_named(self, bad):
+        with pytest.raises(ValueError, match=r"reference\.components"):
+            ReferenceSpec(kind="sines", components=bad)
+
+
 # ---------------------------------------------------------------------- min-jerk
 class TestMinJerk:
     @pytest.mark.parametrize("move_time", [0.5, 0.7])
