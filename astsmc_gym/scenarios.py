@@ -19,9 +19,9 @@ ood            |b| ~ U[1.2, 1.6] |b_pert| or U[0.5, 0.8] |b_nom| (equal odds, pe
                nu ~ U[5, 15]; A ~ U[0, 0.2 a]; targets ~ U[-45, 45]; the rest as randomized
 tracking       the randomized plant and perturbation, theta_0 = 0, and a smooth reference within
                the actuator's reach (equal odds): min-jerk moves of 2 s to targets ~ U[-20, 20],
-               each held ~ U[2.5, 4], or per joint a sine of amplitude ~ U[5, 15] and frequency
-               ~ U[0.1, 0.4] from 0 (peak rates below 38 deg/s: joint 1 at its most damped
-               b (1 + rho) = -69 1/s needs 7.4 V for them)
+               each held ~ U[2.5, 4], or per joint a sum of two sines, each of amplitude
+               ~ U[2.5, 7.5] and frequency ~ U[0.1, 0.4], from 0 (peak rates below 38 deg/s:
+               joint 1 at its most damped b (1 + rho) = -69 1/s needs 7.4 V for them)
 realistic      tracking's plant, with steps to ~ U[-20, 20] held ~ U[1, 3] as a third reference
                kind, and a real arm's sensing and actuation: input gain a ~ U[0.8, 1.2] a_paper,
                angle noise ~ U[0, 0.02] deg on an encoder of 0.01 deg, rate noise ~ U[0, 2]
@@ -345,20 +345,21 @@ _MIN_JERK = {
     "hold": {"low": 2.5, "high": 4.0},
     "move_time": 2.0,
 }
-_SINE = {
-    "kind": "sine",
+_SINES = {
+    "kind": "sines",
+    "components": 2,
     "offset": 0.0,
-    "amplitude": {"low": 5.0, "high": 15.0},
+    "amplitude": {"low": 2.5, "high": 7.5},
     "frequency": {"low": 0.1, "high": 0.4},
     "phase": 0.0,
 }
 _STEPS = {"kind": "steps", "target": {"low": -20.0, "high": 20.0}, "hold": {"low": 1.0, "high": 3.0}}
 PRESETS["tracking"] = PRESETS["randomized"].override(
-    name="tracking", theta0=0.0, reference={"any_of": [_MIN_JERK, _SINE]}
+    name="tracking", theta0=0.0, reference={"any_of": [_MIN_JERK, _SINES]}
 )
 PRESETS["realistic"] = PRESETS["tracking"].override(
     name="realistic",
-    reference={"any_of": [_MIN_JERK, _SINE, _STEPS]},
+    reference={"any_of": [_MIN_JERK, _SINES, _STEPS]},
     a={"low": 0.8 * A, "high": 1.2 * A},
     noise_angle={"low": 0.0, "high": 0.02},
     quantization=0.01,

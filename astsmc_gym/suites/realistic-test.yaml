@@ -4,4 +4,4 @@
 name: realistic-test
 scenario: realistic
 seeds: {start: 4000000, count: 100}
-tv_budget: {max: 98, reason: "3 x ASTSMC's mean TV(u) on the validation twin, rounded up: the paper's controller's smoothness, with room for a faster loop"}
+tv_budget: {max: 110, reason: "3 x ASTSMC's mean TV(u) on the validation twin, rounded up: the paper's controller's smoothness, with room for a faster loop"}
