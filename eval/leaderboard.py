@@ -519,14 +519,14 @@ def run(
     if dt is not None:
         loaded = [replace(s, dt=dt) for s in loaded]
 
-    def validate() -> None:  # fail early on a bad policy spec too
-        for p in policies:
+    def validate(specs: Sequence[str]) -> None:  # fail early on a bad policy spec too
+        for p in specs:
             make_policy(p, dt=loaded[0].dt if loaded else DT)
 
     pairs = [(p, suite) for suite in loaded for p in policies]
     parallel = jobs > 1 and len(pairs) > 1
-    if not parallel:
-        validate()
+    models = [p for p in policies if needs_rl(p)]
+    validate([p for p in policies if p not in models] if parallel else policies)  # the cheap ones first
     total = sum(round(s.scenario.duration / s.dt) * s.episodes for s in loaded) * len(policies)
     bar = None
     if show_progress:
@@ -536,7 +536,7 @@ def run(
     rows: list[dict[str, Any]] = []
     try:
         if parallel:
-            rows = _evaluate_in_processes(pairs, jobs, bar, validate)
+            rows = _evaluate_in_processes(pairs, jobs, bar, lambda: validate(models))
         else:
             for p, suite in pairs:
                 if bar is not None:
@@ -568,9 +568,9 @@ def _worker_init() -> None:
 def _evaluate_in_processes(pairs: list[tuple[str, Suite]], jobs: int, bar: Any, validate: Any) -> list[dict[str, Any]]:
     """:func:`evaluate` of every (policy, suite) pair in ``jobs`` fresh processes; rows in the
     order of ``pairs``. The learned policies go first (they take longest), which balances the
-    workers. ``validate()`` (the specs' check) runs in this process while the workers start:
-    loading the models here costs seconds the workers need not wait for; a bad spec cancels
-    the pending pairs and raises.
+    workers. ``validate()`` (the model specs' check) runs in this process while the workers
+    start: loading the models here costs seconds the workers need not wait for; a bad spec
+    cancels the pending pairs and raises. The other specs were checked before the workers.
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
