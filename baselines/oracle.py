@@ -71,9 +71,9 @@ class OracleServo(BatchedPolicy):
         u_max: the actuator's saturation [V].
         dt: control period [s].
 
-    State (per episode and joint): theta_hat [deg], omega_hat [deg/s], two unused entries, the
-    lag's output v [V], the period count, then the delay line of the last max(1, largest delay
-    of the batch) saturated commands [V].
+    State (per episode and joint): theta_hat [deg], omega_hat [deg/s], the lag's output v [V],
+    the period count, then the delay line of the last max(1, largest delay of the batch)
+    saturated commands [V].
     """
 
     name = "oracle"
@@ -138,7 +138,7 @@ class OracleServo(BatchedPolicy):
     def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
         """An unset estimate (taken from the first measurement), zero lag and delay line."""
         z = np.zeros((n, N_JOINTS))
-        return (np.full((n, N_JOINTS), np.nan), z, z, z, z, z, *(z for _ in range(getattr(self, "_line", 1))))
+        return (np.full((n, N_JOINTS), np.nan), z, z, z, *(z for _ in range(getattr(self, "_line", 1))))
 
     def _simulate(self, th: np.ndarray, om: np.ndarray, k: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
         """One period of the true plant from (theta, omega) at period k under v [V]."""
@@ -152,7 +152,7 @@ class OracleServo(BatchedPolicy):
         """One period: observe, predict through the delay, invert the plant (module docstring)."""
         if self._disc is None or self._plant.n != obs.theta.shape[0]:
             raise ValueError("oracle: call set_episode_params(rows, info['params']) before predict")
-        th, om, _, _, v, k, *line = state
+        th, om, v, k, *line = state
         fresh = np.isnan(th)
         th = np.where(fresh, obs.theta, th)  # the first measurement starts the estimate
         om = np.where(fresh, obs.theta_d, om)
@@ -191,5 +191,4 @@ class OracleServo(BatchedPolicy):
         v_now = self._alpha * v + (1.0 - self._alpha) * delayed
         th_next, om_next = self._simulate(th, om, k, v_now)
         self.last = {"u": u, "theta_hat": th, "omega_hat": om}
-        z = np.zeros_like(th)
-        return u, (th_next, om_next, z, z, v_now, k + 1, *sent[: len(line)])
+        return u, (th_next, om_next, v_now, k + 1, *sent[: len(line)])

@@ -250,6 +250,18 @@ class SearchSpace:
         }
 
 
+def _check_keys(data: Mapping[str, Any], valid: Sequence[str], unknown_msg: str, missing_msg: str) -> None:
+    """Raise ``ValueError(unknown_msg.format(keys))`` for keys not in ``valid``, then
+    ``ValueError(missing_msg.format(keys))`` for keys of ``valid`` that ``data`` lacks.
+    """
+    unknown = sorted(set(map(str, data)) - set(valid))
+    if unknown:
+        raise ValueError(unknown_msg.format(unknown))
+    missing = [k for k in valid if k not in data]
+    if missing:
+        raise ValueError(missing_msg.format(missing))
+
+
 def default_space_path(method: str) -> Any:
     """The shipped search space of ``method`` (package data ``astsmc_eval/search_spaces``)."""
     return files("astsmc_eval") / "search_spaces" / f"{method}.yml"
@@ -299,24 +311,24 @@ def space_from_data(data: Any, method: Method, where: str = "search space") -> S
     """
     if not isinstance(data, Mapping):
         raise ValueError(f"{where}: expected a mapping with keys {list(_SPACE_KEYS)}, got {type(data).__name__}")
-    unknown = sorted(set(map(str, data)) - set(_SPACE_KEYS))
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {unknown}; valid keys are {list(_SPACE_KEYS)}")
-    missing = [k for k in _SPACE_KEYS if k not in data]
-    if missing:
-        raise ValueError(f"{where}: missing key(s) {missing}; a search space needs {list(_SPACE_KEYS)}")
+    _check_keys(
+        data,
+        _SPACE_KEYS,
+        f"{where}: unknown key(s) {{}}; valid keys are {list(_SPACE_KEYS)}",
+        f"{where}: missing key(s) {{}}; a search space needs {list(_SPACE_KEYS)}",
+    )
     if data["method"] != method.name:
         raise ValueError(f"{where}: method: the file is for {data['method']!r}, the command tunes {method.name!r}")
     params = data["params"]
     names = [p.name for p in method.params]
     if not isinstance(params, Mapping):
         raise ValueError(f"{where}: params: expected a mapping of {names} to ranges, got {params!r}")
-    unknown = sorted(set(map(str, params)) - set(names))
-    if unknown:
-        raise ValueError(f"{where}: params: unknown parameter(s) {unknown}; {method.name} has {names}")
-    missing = [n for n in names if n not in params]
-    if missing:
-        raise ValueError(f"{where}: params: missing parameter(s) {missing}; {method.name} needs {names}")
+    _check_keys(
+        params,
+        names,
+        f"{where}: params: unknown parameter(s) {{}}; {method.name} has {names}",
+        f"{where}: params: missing parameter(s) {{}}; {method.name} needs {names}",
+    )
     ranges = {}
     for p in method.params:
         at = f"{where}: params.{p.name}"
