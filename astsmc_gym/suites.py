@@ -42,6 +42,7 @@ __all__ = [
     "VALIDATION_SUITE",
     "VALIDATION_TWINS",
     "Suite",
+    "check_test_seeds",
     "check_training_seeds",
     "get_suite",
     "load_suite",
@@ -220,3 +221,20 @@ def check_training_seeds(seeds: Sequence[int] | range, what: str = "training see
         offending = next((s for s in seeds if s >= FIRST_TEST_SEED), None)
     if offending is not None:
         raise ValueError(f"{what}: seed {offending} is a test seed (>= {FIRST_TEST_SEED}); train and validate below it")
+
+
+def check_test_seeds(seeds: Sequence[int], what: str = "suite") -> None:
+    """Refuse training and validation seeds in a suite that scores policies (the leaderboard's
+    test suites): every seed must be >= :data:`FIRST_TEST_SEED`.
+
+    Raises:
+        ValueError: naming the first offending seed and the range it belongs to.
+
+    """
+    offending = next((s for s in seeds if s < FIRST_TEST_SEED), None)
+    if offending is not None:
+        kind = "validation" if offending in VALIDATION_SEEDS else "training"
+        raise ValueError(
+            f"{what}: seed {offending} is a {kind} seed; a test suite's seeds must be >= {FIRST_TEST_SEED} "
+            "(score on a validation twin with astsmc-tune, not on the leaderboard)"
+        )
