@@ -42,7 +42,6 @@ ENV_ID = "ThreeDofArm-v0"
 MAX_EPISODE_STEPS = 10_000  #: 10 s at the default 1 kHz
 
 RESIDUAL_ENV_ID = "ThreeDofArmResidual-v0"
-RESIDUAL_MAX_EPISODE_STEPS = 1_000  #: decisions of 10 ms in 10 s
 
 if ENV_ID not in registry:
     register(
@@ -58,5 +57,8 @@ if RESIDUAL_ENV_ID not in registry:
         # no controller): gymnasium imports it only when the env is made
         entry_point="astsmc_baselines.residual:make_residual_env",
         vector_entry_point="astsmc_baselines.residual:make_residual_vector_env",
-        max_episode_steps=RESIDUAL_MAX_EPISODE_STEPS,
+        # no registered step limit: the env ends each episode at its scenario's duration
+        # (10 s for every preset) whatever the decision period, so gym.make, make_vec and
+        # outside tools (SB3, rl_zoo3) get 10 s episodes with 5 ms decisions as with 10 ms ones
+        max_episode_steps=None,
     )

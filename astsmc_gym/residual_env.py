@@ -2,7 +2,8 @@
 
 See :mod:`astsmc_gym.residual` for the observation (33 entries), the reward and the
 decision period. ``gymnasium.make("ThreeDofArmResidual-v0")`` gives the scalar env
-(1000 decisions of 10 ms per 10 s episode), ``gymnasium.make_vec`` the native vector env.
+(1000 decisions of 10 ms per 10 s episode; episodes end at the scenario's duration, so 2000
+decisions of 5 ms with ``decision_period=5``), ``gymnasium.make_vec`` the native vector env.
 Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise``) and:
 
 * ``decision_period``: control periods per decision (default 10);

@@ -258,9 +258,27 @@ def test_checkers_are_clean(kwargs):
     assert [str(w.message) for w in caught] == []
 
 
+@pytest.mark.parametrize("decision_period", [1, 5, 10, 20])
+def test_registered_episodes_last_the_scenarios_duration_at_any_decision_period(decision_period):
+    """gym.make and make_vec give 10 s episodes whatever the decision period (no fixed step limit)."""
+    assert gym.spec(RID).max_episode_steps is None
+    env = gym.make(RID, decision_period=decision_period)
+    venv = gym.make_vec(RID, num_envs=2, decision_period=decision_period)
+    env.reset(seed=3)
+    venv.reset(seed=[3, 4])
+    steps, done = 0, False
+    while not done:
+        _, _, term, trunc, info = env.step(np.zeros(3, dtype=np.float32))
+        _, _, vterm, vtrunc, _ = venv.step(np.zeros((2, 3), dtype=np.float32))
+        steps += 1
+        done = term or trunc
+        assert bool(vterm[0] or vtrunc[0]) == done
+    assert not term
+    assert steps == round(10.0 / (0.001 * decision_period))
+    assert info["time"] == pytest.approx(10.0)
+
+
 def test_vector_env_equals_scalar_env_and_counts_decisions():
-    spec = gym.spec(RID)
-    assert spec.max_episode_steps == 1000
     venv = gym.make_vec(RID, num_envs=3)
     obs, _ = venv.reset(seed=[5, 6, 7])
     envs = [gym.make(RID) for _ in range(3)]
