@@ -4,10 +4,19 @@ Run: ``astsmc-leaderboard [--policies P ...] [--suites S ...] [--episodes N] [--
 [--out DIR]`` (or ``python -m astsmc_eval.leaderboard``). With no arguments: every built-in
 policy (and the shipped residual model, when there is one) on every shipped suite. All episodes
 of a suite run at once on the native vector env, with the suite's env settings (``dt``,
-``u_max``, ``obs_noise``). Writes, atomically, ``DIR/leaderboard.md``, ``DIR/leaderboard.csv``
-(one flat line per row), ``DIR/leaderboard.json`` (a list of rows, per-episode values included),
-``DIR/episodes.csv`` (one line per episode and row) and ``DIR/leaderboard.png`` (a bar chart
-with the 95 % intervals); ``--root-md`` also writes ``LEADERBOARD.md``.
+``u_max``, ``obs_noise``). Writes ``DIR/leaderboard.md``, ``DIR/leaderboard.csv`` (one flat line per row),
+``DIR/leaderboard.json`` (a list of rows, per-episode values included), ``DIR/episodes.csv``
+(one line per episode and row) and ``DIR/leaderboard.png`` (a bar chart with the 95 %
+intervals) as one set: made in a temporary folder beside ``DIR`` and swapped in
+(:func:`astsmc_eval.io.write_folder_atomic`), so that a reader sees the old set or the new
+one, and an interrupted run (Ctrl-C, SIGTERM) or a full disk leaves the old set and no
+temporary file. Only then ``--root-md`` writes ``LEADERBOARD.md`` and ``--readme`` the README's
+headline table (each file atomically). Every output path, suite and policy spec is checked
+before anything is evaluated: the suites' seeds must be test seeds
+(:func:`astsmc_gym.suites.check_test_seeds`), their names distinct, the policies distinct
+(their labels, :func:`astsmc_eval.policies.policy_labels`, are made unique). Text from the
+user's files and arguments (suite names, labels, budget reasons, the command) is escaped in
+the Markdown.
 
 Each row: ``policy``, ``suite``, ``episodes``, ``rms_mean_deg`` (mean over episodes of the mean
 over joints of the per-joint RMS), ``rms_ci95_deg`` (half-width, Student t; null for one
@@ -38,6 +47,7 @@ import enum
 import io
 import math
 import os
+import re
 import shlex
 import sys
 import time
@@ -50,24 +60,37 @@ import numpy as np
 
 from astsmc_eval.cli import Parser, positive_int
 from astsmc_eval.cli import run as cli_run
-from astsmc_eval.io import check_out_dir, read_block, replace_block, write_atomic, write_json_atomic, write_with
+from astsmc_eval.io import (
+    Terminated,
+    check_block,
+    check_swap_dir,
+    check_writable,
+    replace_block,
+    sigterm_raises,
+    write_atomic,
+    write_folder_atomic,
+    write_json_atomic,
+    write_with,
+)
 from astsmc_eval.models import RL_EXTRA_HINT, rl_available, set_torch_threads
-from astsmc_eval.policies import BUILTIN, make_policy, needs_rl, policy_label, shipped_models
+from astsmc_eval.policies import BUILTIN, make_policy, needs_rl, policy_label, policy_labels, shipped_models
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.params import DT
-from astsmc_gym.suites import SUITES, Suite, get_suite
+from astsmc_gym.suites import SUITES, Suite, check_test_seeds, get_suite
 
 __all__ = [
     "AUTO",
     "DEFAULT_REFERENCE",
     "HEADLINE_END",
     "HEADLINE_START",
+    "OUTPUT_FILES",
     "default_policies",
     "episodes_csv",
     "evaluate",
     "gap_closed",
     "headline_block",
+    "load_suites",
     "main",
     "paired_vs",
     "rank",
@@ -76,6 +99,7 @@ __all__ = [
     "ties",
     "to_csv",
     "to_markdown",
+    "write_outputs",
 ]
 
 #: the README's generated headline table sits between these markers (``--readme``)
@@ -85,6 +109,10 @@ DEFAULT_REFERENCE = "astsmc"
 #: the labels ``gap_closed`` measures between: 0 at the first, 1 at the second
 GAP_FROM, GAP_TO = "astsmc", "oracle"
 OVER_BUDGET = "over budget"  #: the mark of a row over its suite's TV(u) budget
+#: the files of ``--out`` (leaderboard.png only with matplotlib); the folder may hold nothing else
+OUTPUT_FILES = ("leaderboard.md", "leaderboard.json", "leaderboard.csv", "episodes.csv", "leaderboard.png")
+#: signals ``main`` returns 128 + N for (SIGTERM), as a shell reports a process the signal ended
+EXIT_TERMINATED = 128 + 15
 
 
 class _Auto(enum.Enum):
@@ -135,10 +163,11 @@ def _nanmean_or_none(x: np.ndarray | None) -> float | None:
     return None if x is None or not np.isfinite(x).any() else float(np.nanmean(x))
 
 
-def evaluate(policy_spec: str, suite: Suite, progress: Any = None) -> dict[str, Any]:
+def evaluate(policy_spec: str, suite: Suite, progress: Any = None, label: str | None = None) -> dict[str, Any]:
     """One leaderboard row: ``policy_spec`` on every episode of ``suite``, all at once, with
-    the suite's env settings (the policy is built for the suite's ``dt``). Not yet ranked:
-    :func:`rank` adds the keys that compare rows.
+    the suite's env settings (the policy is built for the suite's ``dt``), labelled ``label``
+    (default: :func:`astsmc_eval.policies.policy_label`). Not yet ranked: :func:`rank` adds the
+    keys that compare rows.
     """
     env = suite.env_settings
     dt = env["dt"]
@@ -154,7 +183,7 @@ def evaluate(policy_spec: str, suite: Suite, progress: Any = None) -> dict[str, 
     overshoot, settle = metrics.step_response(r.theta, r.theta_ref, dt) if is_steps else (None, None)
     tv_u = float(tv.mean())
     return {
-        "policy": policy_label(policy_spec),
+        "policy": policy_label(policy_spec) if label is None else label,
         "suite": suite.name,
         "episodes": suite.episodes,
         "rms_mean_deg": float(per_episode.mean()),
@@ -278,6 +307,32 @@ def rank(rows: list[dict[str, Any]], reference: str | None = None) -> list[dict[
     return out
 
 
+#: Markdown's inline punctuation, escaped with a backslash; <, > and & become entities
+_MD_SPECIAL = re.compile(r"[\\`*_~\[\]|<>&]")
+_HTML = {"<": "&lt;", ">": "&gt;", "&": "&amp;"}
+#: line breaks and other control characters: a table row or a paragraph must stay one line
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
+
+
+def _md(text: Any) -> str:
+    """``text`` (a suite name, a label, a reason: from a user's file or argument) as literal
+    Markdown on one line: control characters and line breaks become spaces, ``|`` and the
+    other inline punctuation are backslash-escaped and ``<``, ``>``, ``&`` become entities, so
+    it can neither break a table nor open a link, code span or HTML tag.
+    """
+    return _MD_SPECIAL.sub(lambda m: _HTML.get(m[0], "\\" + m[0]), _CONTROL.sub(" ", str(text)))
+
+
+def _md_code(text: str) -> str:
+    """``text`` as one Markdown code span, shown literally: control characters written as
+    escapes (a line break as backslash-n), fenced by more backticks than any run of them inside.
+    """
+    flat = _CONTROL.sub(lambda m: m[0].encode("unicode_escape").decode("ascii"), text)
+    fence = "`" * (max((len(r) for r in re.findall(r"`+", flat)), default=0) + 1)
+    pad = " " if flat.startswith("`") or flat.endswith("`") else ""
+    return f"{fence}{pad}{flat}{pad}{fence}"
+
+
 def _fmt(x: Any, digits: int = 3) -> str:
     return "n/a" if x is None else f"{x:.{digits}f}"
 
@@ -301,11 +356,11 @@ def _over(r: dict[str, Any]) -> bool:
 
 def to_markdown(rows: list[dict[str, Any]], command: str) -> str:
     """The ranked tables, one per suite, headed by the command that made them."""
-    reference = next((r["reference"] for r in rows if r.get("reference")), None)
+    reference = next((_md(r["reference"]) for r in rows if r.get("reference")), None)
     out = [
         "# Leaderboard",
         "",
-        f"Generated by `{command}`. RMS of the tracking error from the true state [deg]: mean over",
+        f"Generated by {_md_code(command)}. RMS of the tracking error from the true state [deg]: mean over",
         "episodes of the mean over joints, with its 95 % confidence interval; CVaR10 is the mean of",
         "the worst 10 % of episodes; TV(u) the total variation of the voltage per second [V/s]; effort",
         "the RMS voltage [V]; overshoot [%] and 2 % settling time [s] are averaged over the steps.",
@@ -342,11 +397,12 @@ def to_markdown(rows: list[dict[str, Any]], command: str) -> str:
         show_paired = any(r.get("paired_vs_reference") is not None for r in group)
         show_gap = any(r.get("gap_closed") is not None for r in group)
         extra = ([f"vs {reference} [deg]"] if show_paired else []) + (["gap closed"] if show_gap else [])
-        title = f"## {suite} ({n} episode{'s' if n != 1 else ''}"
+        title = f"## {_md(suite)} ({n} episode{'s' if n != 1 else ''}"
         out += [title + ("" if budget is None else f", TV(u) budget {budget:g} V/s") + ")", ""]
         if budget is not None:
             reason = first.get("budget_reason") or ""
-            out += [f"Why {budget:g} V/s: {reason.rstrip('.')}." if reason else f"TV(u) budget: {budget:g} V/s.", ""]
+            why = f"Why {budget:g} V/s: {_md(reason.rstrip('.'))}."
+            out += [why if reason else f"TV(u) budget: {budget:g} V/s.", ""]
         out += [
             "| rank | policy | RMS [deg] | joint 1 | joint 2 | joint 3 | CVaR10 [deg] | failures | TV(u) [V/s] "
             "| effort [V] | overshoot [%] | settling [s] |" + "".join(f" {c} |" for c in extra),
@@ -358,7 +414,7 @@ def to_markdown(rows: list[dict[str, Any]], command: str) -> str:
             tv = f"{r['tv_u']:.2f}" + (f" ({OVER_BUDGET})" if _over(r) else "")
             cells = ([_paired_cell(r)] if show_paired else []) + ([_fmt(r.get("gap_closed"), 2)] if show_gap else [])
             out.append(
-                f"| {_rank_cell(r, i)} | {r['policy']} | {r['rms_mean_deg']:.3f}{ci} | {j[0]:.3f} | {j[1]:.3f} "
+                f"| {_rank_cell(r, i)} | {_md(r['policy'])} | {r['rms_mean_deg']:.3f}{ci} | {j[0]:.3f} | {j[1]:.3f} "
                 f"| {j[2]:.3f} | {r['rms_cvar10_deg']:.3f} | {r['failure_rate']:.0%} | {tv} | {r['effort_rms_v']:.3f} "
                 f"| {_fmt(r['overshoot_pct'], 1)} | {_fmt(r['settling_time_s'], 2)} |"
                 + "".join(f" {c} |" for c in cells)
@@ -395,11 +451,11 @@ def headline_block(rows: list[dict[str, Any]]) -> str:
     order = list(dict.fromkeys([r["policy"] for r in rows if r["suite"] == suites[0]] + [r["policy"] for r in rows]))
     lines = [
         HEADLINE_START,
-        "| policy | " + " | ".join(f"{s} [deg]" for s in suites) + " |",
+        "| policy | " + " | ".join(f"{_md(s)} [deg]" for s in suites) + " |",
         "|---|" + "---|" * len(suites),
     ]
     for p in order:
-        lines.append(f"| {p} | " + " | ".join(_headline_cell(cell.get((p, s))) for s in suites) + " |")
+        lines.append(f"| {_md(p)} | " + " | ".join(_headline_cell(cell.get((p, s))) for s in suites) + " |")
     legend = []
     if any(r.get("tied_with_above") for r in rows):
         legend.append(
@@ -453,6 +509,11 @@ def episodes_csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
+def _plain(text: str) -> str:
+    """``text`` shown as it is by matplotlib: one line, ``$`` escaped (no mathtext)."""
+    return _CONTROL.sub(" ", text).replace("$", r"\$")
+
+
 def plot(rows: list[dict[str, Any]], path: Path) -> None:
     """Bar chart of the mean RMS with its 95 % interval, one panel per suite."""
     import matplotlib
@@ -464,11 +525,11 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     fig, axes = plt.subplots(1, len(suites), figsize=(4.2 * len(suites), 3.8), squeeze=False)
     for ax, suite in zip(axes[0], suites, strict=True):
         group = [r for r in rows if r["suite"] == suite]
-        names = [r["policy"] for r in group]
+        names = [_plain(r["policy"]) for r in group]
         means = [r["rms_mean_deg"] for r in group]
         err = [r["rms_ci95_deg"] or 0.0 for r in group]
         ax.barh(names[::-1], means[::-1], xerr=err[::-1], color="tab:blue", alpha=0.8, capsize=3)
-        ax.set_title(f"{suite} ({group[0]['episodes']} ep.)")
+        ax.set_title(f"{_plain(suite)} ({group[0]['episodes']} ep.)")
         ax.set_xlabel("RMS tracking error [deg]")
         ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
@@ -490,6 +551,29 @@ def resolve_reference(policies: Sequence[str], reference: str | Literal[_Auto.AU
     return reference
 
 
+def load_suites(suites: Sequence[str]) -> list[Suite]:
+    """The suites named or given as files, checked for the leaderboard: every seed a test seed
+    (:func:`astsmc_gym.suites.check_test_seeds`) and no two suites of one name.
+
+    Raises:
+        ValueError: one line naming the suite and its source (the name or file given).
+    """
+    loaded: list[Suite] = []
+    source: dict[str, str] = {}
+    for given in suites:
+        suite = get_suite(given)
+        where = f"--suites {str(given)!r}"
+        check_test_seeds(suite.seeds, f"{where}: suite {suite.name!r}")
+        if suite.name in source:
+            raise ValueError(
+                f"--suites: two suites are named {suite.name!r}: {source[suite.name]!r} and {str(given)!r}; "
+                "expected each suite once, under its own name"
+            )
+        source[suite.name] = str(given)
+        loaded.append(suite)
+    return loaded
+
+
 def run(
     policies: Sequence[str],
     suites: Sequence[str],
@@ -500,6 +584,11 @@ def run(
     jobs: int = 1,
 ) -> list[dict[str, Any]]:
     """Evaluate every policy on every suite; returns the ranked rows (:func:`rank`).
+
+    Everything is checked before the first evaluation: the policies are distinct and their
+    labels made unique (:func:`astsmc_eval.policies.policy_labels`), the reference is one of
+    them, the suites load and pass :func:`load_suites`, and every policy spec builds (in
+    parallel runs the models' while the workers start).
 
     Args:
         policies: policy specs.
@@ -512,8 +601,9 @@ def run(
         jobs: processes that evaluate (policy, suite) pairs side by side, each with one torch
             thread; the rows do not depend on it (each pair is one deterministic rollout).
     """
+    labels = policy_labels(policies)
     ref = resolve_reference(policies, reference)  # fail early, before any run
-    loaded = [get_suite(s) for s in suites]
+    loaded = load_suites(suites)
     if episodes is not None:
         loaded = [s.head(min(episodes, s.episodes)) for s in loaded]
     if dt is not None:
@@ -523,7 +613,7 @@ def run(
         for p in specs:
             make_policy(p, dt=loaded[0].dt if loaded else DT)
 
-    pairs = [(p, suite) for suite in loaded for p in policies]
+    pairs = [(p, suite, labels[p]) for suite in loaded for p in policies]
     parallel = jobs > 1 and len(pairs) > 1
     models = [p for p in policies if needs_rl(p)]
     validate([p for p in policies if p not in models] if parallel else policies)  # the cheap ones first
@@ -538,20 +628,20 @@ def run(
         if parallel:
             rows = _evaluate_in_processes(pairs, jobs, bar, lambda: validate(models))
         else:
-            for p, suite in pairs:
+            for p, suite, label in pairs:
                 if bar is not None:
-                    bar.set_postfix_str(f"{policy_label(p)} on {suite.name}")
+                    bar.set_postfix_str(f"{label} on {suite.name}")
                 n = suite.episodes
 
                 def progress(k: int, periods: int, n: int = n) -> None:
                     if bar is not None and (k % 100 == 0 or k == periods):  # the last partial hundred too
                         bar.update((k - (k - 1) // 100 * 100) * n)
 
-                rows.append(evaluate(p, suite, progress=progress))
+                rows.append(evaluate(p, suite, progress=progress, label=label))
     finally:
         if bar is not None:
             bar.close()
-    return rank(rows, None if ref is None else policy_label(ref))
+    return rank(rows, None if ref is None else labels[ref])
 
 
 def _worker_init() -> None:
@@ -565,12 +655,15 @@ def _worker_init() -> None:
         set_torch_threads(1)
 
 
-def _evaluate_in_processes(pairs: list[tuple[str, Suite]], jobs: int, bar: Any, validate: Any) -> list[dict[str, Any]]:
-    """:func:`evaluate` of every (policy, suite) pair in ``jobs`` fresh processes; rows in the
-    order of ``pairs``. The learned policies go first (they take longest), which balances the
-    workers. ``validate()`` (the model specs' check) runs in this process while the workers
-    start: loading the models here costs seconds the workers need not wait for; a bad spec
-    cancels the pending pairs and raises. The other specs were checked before the workers.
+def _evaluate_in_processes(
+    pairs: list[tuple[str, Suite, str]], jobs: int, bar: Any, validate: Any
+) -> list[dict[str, Any]]:
+    """:func:`evaluate` of every (policy, suite, label) triple in ``jobs`` fresh processes;
+    rows in the order of ``pairs``. The learned policies go first (they take longest), which
+    balances the workers. ``validate()`` (the model specs' check) runs in this process while
+    the workers start: loading the models here costs seconds the workers need not wait for; a
+    bad spec cancels the pending pairs and raises. The other specs were checked before the
+    workers. Interrupted (Ctrl-C, SIGTERM), the workers are ended at once.
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -579,36 +672,51 @@ def _evaluate_in_processes(pairs: list[tuple[str, Suite]], jobs: int, bar: Any, 
     out: list[dict[str, Any] | None] = [None] * len(pairs)
     ctx = multiprocessing.get_context("spawn")  # no forked copy of a parent's torch or numba state
     with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init) as pool:
-        futures = {pool.submit(evaluate, *pairs[i]): i for i in order}
+        futures = {pool.submit(evaluate, pairs[i][0], pairs[i][1], None, pairs[i][2]): i for i in order}
         try:
-            validate()
-        except ValueError:
+            try:
+                validate()
+            except ValueError:
+                for f in futures:
+                    f.cancel()
+                raise
+            for done in as_completed(futures):
+                i = futures[done]
+                out[i] = done.result()
+                if bar is not None:
+                    bar.update(out[i]["env_steps"])
+                    bar.set_postfix_str(f"{out[i]['policy']} on {out[i]['suite']}")
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM (astsmc_eval.io.Terminated): do not wait for the pairs
             for f in futures:
                 f.cancel()
+            for worker in list((getattr(pool, "_processes", None) or {}).values()):
+                worker.terminate()
             raise
-        for done in as_completed(futures):
-            i = futures[done]
-            out[i] = done.result()
-            if bar is not None:
-                bar.update(out[i]["env_steps"])
-                bar.set_postfix_str(f"{out[i]['policy']} on {out[i]['suite']}")
     return [r for r in out if r is not None]
 
 
-def write_outputs(rows: list[dict[str, Any]], out: Path, command: str, root_md: Path | None = None) -> None:
-    """The five output files (and LEADERBOARD.md), each written atomically."""
-    md = to_markdown(rows, command)
-    write_json_atomic(out / "leaderboard.json", rows)
-    write_atomic(out / "leaderboard.csv", to_csv(rows))
-    write_atomic(out / "episodes.csv", episodes_csv(rows))
+def _write_set(rows: list[dict[str, Any]], folder: Path, md: str) -> None:
+    """The output files into ``folder`` (the fresh folder of :func:`write_outputs`)."""
+    write_json_atomic(folder / "leaderboard.json", rows)
+    write_atomic(folder / "leaderboard.csv", to_csv(rows))
+    write_atomic(folder / "episodes.csv", episodes_csv(rows))
     try:
-        plot(rows, out / "leaderboard.png")
+        plot(rows, folder / "leaderboard.png")
     except ImportError:
         print(
             'astsmc-leaderboard: no leaderboard.png: matplotlib is missing (pip install "astsmc-gym[plot]")',
             file=sys.stderr,
         )
-    write_atomic(out / "leaderboard.md", md + "\n")
+    write_atomic(folder / "leaderboard.md", md + "\n")
+
+
+def write_outputs(rows: list[dict[str, Any]], out: Path, command: str, root_md: Path | None = None) -> None:
+    """The output files (:data:`OUTPUT_FILES`) as one set, swapped in for the folder ``out``
+    (:func:`astsmc_eval.io.write_folder_atomic`: the old set stays whole if writing fails or
+    is interrupted); then, only once the set is in place, ``root_md`` (atomically).
+    """
+    md = to_markdown(rows, command)
+    write_folder_atomic(out, lambda folder: _write_set(rows, folder, md))
     if root_md is not None:
         write_atomic(root_md, md + "\n")
 
@@ -652,15 +760,41 @@ def parser() -> Parser:
     return p
 
 
+def _inside(path: Path, folder: Path) -> bool:
+    real, top = Path(os.path.realpath(path)), Path(os.path.realpath(folder))
+    return real == top or top in real.parents
+
+
+def check_paths(out: str, root_md: str | None, readme: str | None) -> Path:
+    """Check every output path before anything is evaluated: ``out`` can be replaced as a
+    whole (:func:`astsmc_eval.io.check_swap_dir`: it holds nothing but :data:`OUTPUT_FILES`),
+    ``root_md`` can be written, ``readme`` has its headline block; neither file lies inside
+    ``out`` (the swap would remove it) nor are they one file. Returns ``out`` as a path.
+
+    Raises:
+        ValueError: one line naming the option, the path and what was expected.
+    """
+    folder = check_swap_dir(out, "--out", OUTPUT_FILES)
+    files = {}
+    if root_md:
+        files["--root-md"] = check_writable(root_md, "--root-md", "a Markdown file", is_file=True)
+    if readme:
+        files["--readme"] = check_block(readme, HEADLINE_START, HEADLINE_END, "--readme")
+    for flag, path in files.items():
+        if _inside(path, folder):
+            raise ValueError(f"{flag}: {str(path)!r} lies inside --out {out!r}; expected a file outside it")
+    if len(files) == 2 and os.path.realpath(files["--root-md"]) == os.path.realpath(files["--readme"]):
+        raise ValueError(f"--root-md and --readme are the same file {root_md!r}; expected two files")
+    return folder
+
+
 def _main(args: Any) -> int:
     given = sys.argv[1:] if args.argv is None else list(args.argv)
     command = " ".join(["astsmc-leaderboard", *([shlex.join(given)] if given else [])])
     t0 = time.perf_counter()
     if args.episodes is not None and args.episodes < 1:
         raise ValueError(f"--episodes: expected a positive number, got {args.episodes}")
-    out = check_out_dir(args.out)
-    if args.readme:  # fail before the runs when the file has no block
-        read_block(args.readme, HEADLINE_START, HEADLINE_END)
+    out = check_paths(args.out, args.root_md, args.readme)  # before the runs
     policies = args.policies
     if policies is None:
         policies = default_policies()
@@ -677,7 +811,7 @@ def _main(args: Any) -> int:
         policies, args.suites, args.episodes, show_progress=not args.no_progress, reference=reference, jobs=args.jobs
     )
     write_outputs(rows, out, command, Path(args.root_md) if args.root_md else None)
-    if args.readme:
+    if args.readme:  # only once the outputs are in place
         replace_block(args.readme, HEADLINE_START, HEADLINE_END, headline_block(rows))
     print(to_markdown(rows, command))
     wall = time.perf_counter() - t0
@@ -690,11 +824,18 @@ def _main(args: Any) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line; returns the exit status (the contract of :mod:`astsmc_eval.cli`)."""
+    """Command line; returns the exit status (the contract of :mod:`astsmc_eval.cli`; SIGTERM
+    is handled as Ctrl-C is, files cleaned up, and returns :data:`EXIT_TERMINATED`).
+    """
 
     def body(args: Any) -> int:
         args.argv = argv
-        return _main(args)
+        try:
+            with sigterm_raises():
+                return _main(args)
+        except Terminated:
+            print("astsmc-leaderboard: terminated", file=sys.stderr)
+            return EXIT_TERMINATED
 
     return cli_run("astsmc-leaderboard", parser(), body, argv)
 

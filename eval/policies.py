@@ -18,7 +18,13 @@ A policy spec is
 * the shipped residual models by name (package data of this package, ``shipped/NAME/``,
   found with :mod:`importlib.resources`), e.g. ``residual-sac``;
 * ``module:attribute``: any importable object with ``predict`` (or a class or factory that
-  returns one; it is called with ``dt=`` when it accepts it).
+  returns one; it is called with ``dt=`` when it accepts it). The module is found as
+  ``python -m`` would find it: the current folder comes first on ``sys.path`` for the import.
+
+Each policy goes by a label in the tables (:func:`policy_label`, :func:`policy_labels`): a
+built-in or shipped name, or a ``module:attribute`` spec, is its own label; a model file goes by
+its run's folder (see :func:`policy_label`), and the labels of one run are made unique by adding
+parent folders (:func:`policy_labels`).
 """
 
 from __future__ import annotations
@@ -26,7 +32,10 @@ from __future__ import annotations
 import importlib
 import importlib.resources
 import inspect
-from collections.abc import Callable
+import os
+import re
+import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +54,16 @@ from astsmc_gym.policy import BatchedPolicy
 from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.residual_env import ResidualSettings, residual_settings
 
-__all__ = ["BUILTIN", "load_residual_agent", "make_policy", "needs_rl", "policy_label", "shipped_dir", "shipped_models"]
+__all__ = [
+    "BUILTIN",
+    "load_residual_agent",
+    "make_policy",
+    "needs_rl",
+    "policy_label",
+    "policy_labels",
+    "shipped_dir",
+    "shipped_models",
+]
 
 #: factories of the built-in policies, given the control period [s] and the suite they are
 #: scored on (only ``pid-tuned`` uses it: its gains were tuned per test suite, on its validation twin)
@@ -82,15 +100,156 @@ def needs_rl(spec: str) -> bool:
     return spec.startswith(("sb3:", "residual:")) or spec in shipped_models()
 
 
-def policy_label(spec: str) -> str:
-    """The name a policy spec goes by in the tables."""
-    if spec.startswith(("sb3:", "residual:")):
-        path = Path(spec.split(":", 1)[1].split(".zip")[0])
-        if path.suffix in (".yml", ".yaml"):
-            path = path.with_suffix("")
-        # a run's files (astsmc-train) and a shipped model go by their folder's name
-        return path.parent.name if path.name in ("model", "best_model", "final_model", "ensemble") else path.name
+def _check_spec(spec: Any) -> str:
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f"policy: expected a name, sb3:PATH or module:attribute, got {spec!r}")
     return spec
+
+
+def _model_path(spec: str) -> tuple[str, str, str | None] | None:
+    """``(kind, path, algo)`` of a model spec (``sb3:`` or ``residual:``, a shipped name as
+    ``residual:``), None for any other spec.
+    """
+    if spec in shipped_models():
+        return "residual", str(shipped_models()[spec]), None
+    if spec.startswith("residual:"):
+        return "residual", spec[len("residual:") :], None
+    if spec.startswith("sb3:"):
+        rest = spec[4:]
+        path, _, algo = rest.partition(".zip:")
+        return ("sb3", path + ".zip", algo) if algo else ("sb3", rest, None)
+    return None
+
+
+#: a model file of these names (without .zip / .yml) goes by its folder's name
+GENERIC_FILES = frozenset({"model", "best_model", "final_model", Path(MANIFEST).stem})
+#: folders whose name says little alone, labelled with their parent's too: an ensemble's member
+#: (``seed_N``, astsmc-train) and an rl-zoo run (``ENV-vN_K``)
+_BARE_FOLDER = re.compile(r"seed_\d+|.+-v\d+_\d+")
+
+
+def _label_chain(spec: str) -> tuple[list[str], int, str] | None:
+    """``(folders, depth, file)`` of a model spec: the folders of its absolute path that may
+    name it (the file's own name last, unless it is generic), how many of the last ones its
+    label takes, and the file's name without suffix; None for a spec that is no model file.
+    """
+    found = _model_path(spec)
+    if found is None or spec in shipped_models():
+        return None
+    parts = list(Path(os.path.abspath(found[1])).parts[1:])
+    if not parts:
+        return None
+    stem = parts[-1]
+    for suffix in (".zip", ".yml", ".yaml"):
+        stem = stem.removesuffix(suffix) if stem.lower().endswith(suffix) else stem
+    parts[-1] = stem
+    zoo = len(parts) > 1 and re.fullmatch(re.escape(stem) + r"_\d+", parts[-2]) is not None  # ENV/ENV_K/ENV.zip
+    if len(parts) > 1 and (stem in GENERIC_FILES or zoo):
+        parts = parts[:-1]
+    depth = 1
+    while depth < len(parts) and _BARE_FOLDER.fullmatch(parts[-depth]):
+        depth += 1
+    return parts, depth, stem
+
+
+def policy_label(spec: str) -> str:
+    """The name a policy spec goes by in the tables (never empty).
+
+    A built-in or shipped name, or a ``module:attribute`` spec, is its own label. A model file
+    goes by its name without suffix (``sb3:models/my-agent.zip`` is ``my-agent``), or, when the
+    name is generic (``model``, ``best_model``, ``final_model``, ``ensemble``) or the rl-zoo's
+    (``logs/sac/ENV-v0_1/ENV-v0.zip``), by its folder's; a folder that says little alone (an
+    ensemble member's ``seed_N``, a zoo run's ``ENV-v0_1``) comes with its parent's name
+    (``ens/seed_0``, ``sac/ENV-v0_1``). Relative paths count from the current folder, so that
+    ``sb3:model.zip`` goes by the folder it is in. Labels of different specs may coincide:
+    :func:`policy_labels` makes a run's labels unique.
+    """
+    chain = _label_chain(_check_spec(spec))
+    if chain is None:
+        return spec
+    parts, depth, _ = chain
+    return "/".join(parts[-depth:]) or spec
+
+
+def _identity(spec: str) -> tuple[str, str]:
+    """What a spec runs: two specs of the same identity are the same policy."""
+    found = _model_path(spec)
+    if found is None:
+        return "spec", spec
+    kind, path, _ = found
+    full = os.path.abspath(path)
+    return kind, os.path.dirname(full) if os.path.basename(full) == MANIFEST else full
+
+
+def policy_labels(specs: Sequence[str]) -> dict[str, str]:
+    """The labels of the policies of one run, by spec: :func:`policy_label`, made unique.
+
+    Specs whose labels coincide (or a model whose label is a built-in's name) are labelled with
+    their parent folders added, one at a time, until the labels differ (``a/run`` and
+    ``b/run``); files in one folder then with the file's name (``run/best_model``); and
+    different kinds of one file (``sb3:`` and ``residual:``) by their whole specs.
+
+    Raises:
+        ValueError: naming a spec given twice, or two specs of the same policy (one file
+            spelt two ways, an ensemble's folder and its manifest, a shipped name and its file).
+    """
+    seen: dict[tuple[str, str], str] = {}
+    for spec in specs:
+        key = _identity(_check_spec(spec))
+        if key in seen:
+            other = seen[key]
+            if other == spec:
+                raise ValueError(f"policies: {spec!r} is given twice; give each policy once")
+            raise ValueError(f"policies: {other!r} and {spec!r} are the same policy; give each policy once")
+        seen[key] = spec
+    labels = {spec: policy_label(spec) for spec in specs}
+    for _ in range(2 * len(specs)):  # each pass settles one shared label
+        clash = _clash(labels)
+        if clash is None:
+            return labels
+        fixed = _disambiguate(clash)
+        labels.update({s: s for s in clash} if all(fixed[s] == labels[s] for s in clash) else fixed)
+    return {s: s for s in specs}  # distinct specs: distinct labels
+
+
+def _clash(labels: dict[str, str]) -> list[str] | None:
+    """The specs of the first label shared by several specs, or held by a model that is not
+    the built-in policy of that name; None when every label is unique and proper.
+    """
+    by_label: dict[str, list[str]] = {}
+    for spec, label in labels.items():
+        by_label.setdefault(label, []).append(spec)
+    for label, group in by_label.items():
+        if len(group) > 1 or (label in BUILTIN and group != [label]):
+            return group
+    return None
+
+
+def _disambiguate(group: list[str]) -> dict[str, str]:
+    """Labels of ``group`` (specs of one label) that differ from each other and from every
+    built-in name: parent folders added until they differ, else the file names, else the specs.
+    """
+    chains = {s: _label_chain(s) for s in group}
+
+    def label(spec: str, extra: int) -> str:
+        chain = chains[spec]
+        if chain is None:
+            return spec
+        parts, depth, _ = chain
+        return "/".join(parts[-min(depth + extra, len(parts)) :])
+
+    def fine(labels: dict[str, str]) -> bool:
+        names = list(labels.values())
+        return len(set(names)) == len(names) and not any(n in BUILTIN and s != n for s, n in labels.items())
+
+    longest = max((len(c[0]) for c in chains.values() if c is not None), default=0)
+    for extra in range(1, longest + 1):
+        candidate = {s: label(s, extra) for s in group}
+        if fine(candidate):
+            return candidate
+    # files of one folder: add the file's name (when the label left it out)
+    with_file = {s: s if c is None or c[0][-1] == c[2] else f"{label(s, 0)}/{c[2]}" for s, c in chains.items()}
+    return with_file if fine(with_file) else {s: s for s in group}
 
 
 def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
@@ -143,6 +302,19 @@ def _load_member(p: Path) -> tuple[Any, Any, bool]:
     return load_sb3_policy(p), settings, bool(cfg.get("per_joint", False))
 
 
+def _import_from_cwd(name: str) -> Any:
+    """``importlib.import_module(name)`` with the current folder first on ``sys.path`` (as
+    ``python -m`` has it; a console script does not), restored afterwards.
+    """
+    cwd = os.getcwd()
+    sys.path.insert(0, cwd)
+    try:
+        return importlib.import_module(name)
+    finally:
+        if cwd in sys.path:
+            sys.path.remove(cwd)  # the first one: ours, unless the import put another before it
+
+
 def make_policy(spec: str, dt: float = DT, suite: str | None = None) -> Any:
     """A policy object from a spec (see the module docstring), for a control period ``dt`` [s]
     and, where a policy has per-suite settings (``pid-tuned``), the suite it will be scored on.
@@ -152,23 +324,16 @@ def make_policy(spec: str, dt: float = DT, suite: str | None = None) -> Any:
             module or attribute that cannot be imported, an object without ``predict``, or a
             model file that is missing or not a stable-baselines3 model.
     """
-    if not isinstance(spec, str) or not spec:
-        raise ValueError(f"policy: expected a name, sb3:PATH or module:attribute, got {spec!r}")
-    if spec in BUILTIN:
+    if _check_spec(spec) in BUILTIN:
         return BUILTIN[spec](dt, suite)
-    if spec in shipped_models():
-        return load_residual_agent(shipped_models()[spec], dt)
-    if spec.startswith("residual:"):
-        return load_residual_agent(spec[len("residual:") :], dt)
-    if spec.startswith("sb3:"):
-        rest = spec[4:]
-        path, _, algo = rest.partition(".zip:")
-        path = path + ".zip" if algo else rest
-        return load_sb3_policy(path, algo or None)
+    model = _model_path(spec)
+    if model is not None:
+        kind, path, algo = model
+        return load_residual_agent(path, dt) if kind == "residual" else load_sb3_policy(path, algo)
     if ":" in spec:
         module_name, _, attr = spec.partition(":")
         try:
-            obj: Any = importlib.import_module(module_name)
+            obj: Any = _import_from_cwd(module_name)
             for part in attr.split("."):
                 obj = getattr(obj, part)
         except (ImportError, AttributeError) as e:

@@ -115,7 +115,7 @@ def test_suite_seeds_are_test_seeds_and_training_ranges_are_disjoint_from_them()
 
 def test_module_attribute_policies_and_suite_files(tmp_path):
     suite = tmp_path / "mine.yaml"
-    suite.write_text("name: mine\nscenario: paper-nominal\noverrides: {duration: 0.5}\nseeds: [7]\n")
+    suite.write_text("name: mine\nscenario: paper-nominal\noverrides: {duration: 0.5}\nseeds: [1000007]\n")
     rows = leaderboard.run(["astsmc_baselines.smc:ASTSMC", "astsmc"], [str(suite)], show_progress=False)
     assert rows[0]["rms_mean_deg"] == rows[1]["rms_mean_deg"]  # the same controller, two specs
     assert {r["policy"] for r in rows} == {"astsmc_baselines.smc:ASTSMC", "astsmc"}

@@ -284,7 +284,9 @@ def test_an_unknown_reference_is_one_line_before_any_run(tmp_path, capsys, monke
 
 
 def test_the_reference_defaults_to_astsmc_only_when_it_is_ranked(tmp_path):
-    suite = suite_file(tmp_path, "ref", "scenario: randomized\noverrides: {duration: 0.3}\nseeds: [5, 6, 7]\n")
+    suite = suite_file(
+        tmp_path, "ref", "scenario: randomized\noverrides: {duration: 0.3}\nseeds: [1000005, 1000006, 1000007]\n"
+    )
     rows = leaderboard.run(["pid-conservative", "zero"], [suite], show_progress=False)
     assert all(r["reference"] is None and r["paired_vs_reference"] is None for r in rows)
     assert "vs " not in leaderboard.to_markdown(rows, "cmd").split("## ref")[1]
@@ -296,7 +298,7 @@ def test_the_reference_defaults_to_astsmc_only_when_it_is_ranked(tmp_path):
 
 
 def test_a_suite_s_env_settings_reach_the_rollout(tmp_path):
-    body = "scenario: randomized\noverrides: {duration: 0.5}\nseeds: [11, 12]\n"
+    body = "scenario: randomized\noverrides: {duration: 0.5}\nseeds: [1000011, 1000012]\n"
     plain = suite_file(tmp_path, "plain", body)
     coarse = suite_file(tmp_path, "coarse", body + "dt: 0.002\nu_max: 5\nobs_noise: [0.05, 0.5]\n")
     rows = leaderboard.run(["pid-conservative"], [plain, coarse], show_progress=False)
@@ -331,7 +333,7 @@ def test_the_progress_total_uses_each_suite_s_dt_and_is_reached(tmp_path, monkey
             pass
 
     monkeypatch.setattr(tqdm, "tqdm", Bar)
-    body = "scenario: randomized\noverrides: {duration: 0.25}\nseeds: [1, 2]\n"
+    body = "scenario: randomized\noverrides: {duration: 0.25}\nseeds: [1000001, 1000002]\n"
     suites = [suite_file(tmp_path, "fine", body), suite_file(tmp_path, "coarse", body + "dt: 0.002\n")]
     leaderboard.run(["zero"], suites, show_progress=True)
     assert seen == {"total": 250 * 2 + 125 * 2, "done": 250 * 2 + 125 * 2}
