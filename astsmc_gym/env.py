@@ -11,8 +11,9 @@ import numpy as np
 from gymnasium import spaces
 
 from astsmc_gym.core import OBS_BOUND, OBS_SIZE, ArmBatch, check_action
-from astsmc_gym.params import DT, N_JOINTS, U_MAX
+from astsmc_gym.params import DT, ENVELOPE_DEG, N_JOINTS, U_MAX
 from astsmc_gym.scenarios import Scenario, draw_episode, resolve_scenario
+from astsmc_gym.schema import MAX_NOISE_RATE
 
 __all__ = ["ThreeDofArmEnv", "episode_scenario", "parse_noise"]
 
@@ -21,12 +22,19 @@ _ROW0 = np.zeros(1, dtype=np.intp)
 
 def parse_noise(obs_noise: float | tuple[float, float]) -> tuple[float, float]:
     """``obs_noise`` as (angle std [deg], rate std [deg/s]); a number applies to both."""
-    arr = np.asarray(obs_noise, dtype=float).ravel()
+    try:
+        arr = np.asarray(obs_noise, dtype=float).ravel()
+    except (TypeError, ValueError):
+        arr = np.full(3, np.nan)
     if arr.size == 1:
         arr = np.repeat(arr, 2)
-    if arr.shape != (2,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)) or np.any(arr < 0) or isinstance(obs_noise, bool | str):
         raise ValueError(
             f"obs_noise: expected a non-negative std or (angle std [deg], rate std [deg/s]), got {obs_noise!r}"
+        )
+    if arr[0] > ENVELOPE_DEG or arr[1] > MAX_NOISE_RATE:
+        raise ValueError(
+            f"obs_noise: expected stds of at most {ENVELOPE_DEG} deg and {MAX_NOISE_RATE:g} deg/s, got {obs_noise!r}"
         )
     return float(arr[0]), float(arr[1])
 
@@ -34,8 +42,10 @@ def parse_noise(obs_noise: float | tuple[float, float]) -> tuple[float, float]:
 def check_settings(dt: float, u_max: float) -> tuple[float, float]:
     """Validate the control period [s] and the saturation [V]."""
     for name, v in (("dt", dt), ("u_max", u_max)):
-        if not (isinstance(v, int | float | np.floating) and np.isfinite(v) and v > 0):
+        if isinstance(v, bool) or not (isinstance(v, int | float | np.floating) and np.isfinite(v) and v > 0):
             raise ValueError(f"{name}: expected a positive number, got {v!r}")
+    if dt > 1.0:
+        raise ValueError(f"dt: expected a control period of at most 1 s, got {dt!r}")
     return float(dt), float(u_max)
 
 

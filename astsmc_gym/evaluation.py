@@ -18,6 +18,7 @@ import numpy as np
 from astsmc_gym import metrics
 from astsmc_gym.params import DT, U_MAX
 from astsmc_gym.scenarios import Scenario, resolve_scenario
+from astsmc_gym.schema import check_periods
 from astsmc_gym.vector_env import ThreeDofArmVectorEnv
 
 __all__ = ["Policy", "Rollout", "rollout"]
@@ -112,7 +113,7 @@ def rollout(
     if not seeds:
         raise ValueError("seeds: expected at least one seed")
     n = len(seeds)
-    periods = round(scen.duration / dt)
+    periods = check_periods(scen.duration, dt, n)  # before the (n, periods, 3) records are allocated
     env = ThreeDofArmVectorEnv(
         num_envs=n, scenario=scen, dt=dt, u_max=u_max, obs_noise=obs_noise, max_episode_steps=None
     )

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from astsmc_gym.params import N_JOINTS
+from astsmc_gym.schema import PARAM, check, plain
 
 __all__ = ["Param", "ParamLike"]
 
@@ -82,9 +83,13 @@ class Param:
 
     @classmethod
     def parse(cls, value: ParamLike, what: str = "value") -> Param:
-        """Build from any accepted written form (see the module docstring)."""
+        """Build from any accepted written form (see the module docstring), checked by
+        :data:`astsmc_gym.schema.PARAM` (strict: a string or a bool is not a number).
+        """
         if isinstance(value, Param):
             return value
+        check(PARAM, value, what)
+        value = plain(value)
         if isinstance(value, Mapping):
             keys = set(value)
             if keys == {"low", "high"}:

@@ -32,6 +32,7 @@ import numpy as np
 
 from astsmc_gym.params import ENVELOPE_DEG, N_JOINTS
 from astsmc_gym.params_dist import Param
+from astsmc_gym.schema import REFERENCE, check, plain
 
 MAX_COMPONENTS = 8  #: most sinusoids a ``"sines"`` reference sums
 
@@ -111,20 +112,14 @@ class ReferenceSpec:
         """
         if isinstance(data, ReferenceSpec | ReferenceMix):
             return data
-        if not isinstance(data, Mapping):
-            raise ValueError(f"reference: expected a mapping of reference fields, got {data!r}")
+        # the written forms, strictly (astsmc_gym.schema)
+        check(REFERENCE, {"reference": data}, "scenario", field_first=True)
+        data = plain(data)
         if "any_of" in data:
-            specs = data["any_of"]
-            if len(data) != 1 or not isinstance(specs, list | tuple) or not specs:
-                raise ValueError(f"reference: expected {{any_of: [reference, ...]}} alone, got {dict(data)!r}")
-            return ReferenceMix(tuple(cls.from_data(s) for s in specs))
+            return ReferenceMix(tuple(cls.from_data(s) for s in data["any_of"]))
         if isinstance(base, ReferenceMix):
             return ReferenceMix(tuple(cls.from_data(data, s) for s in base.specs))
-        valid = [f.name for f in fields(cls)]
-        unknown = sorted(set(map(str, data)) - set(valid))
-        if unknown:
-            raise ValueError(f"reference: unknown key(s) {unknown}; valid keys are {valid}")
-        return replace(base or cls(), **dict(data))
+        return replace(base or cls(), **data)
 
     def to_data(self) -> dict[str, Any]:
         """JSON/YAML-serialisable form."""

@@ -44,6 +44,7 @@ from astsmc_gym.params import B_NOMINAL, B_PERTURBED, ENVELOPE_DEG, A, C
 from astsmc_gym.params_dist import Param
 from astsmc_gym.plant import PlantParams
 from astsmc_gym.references import ReferenceMix, ReferenceRow, ReferenceSpec
+from astsmc_gym.schema import MAX_DURATION, MAX_NOISE_RATE, ScenarioData, check, check_periods, plain
 
 __all__ = [
     "MAX_DELAY",
@@ -204,6 +205,8 @@ class Scenario:
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: expected a positive number, got {v!r}")
             object.__setattr__(self, name, v)
+        if self.duration > MAX_DURATION:
+            raise ValueError(f"duration: {self.duration} s is longer than the limit of {MAX_DURATION} s per episode")
         self.a.check("a [deg/s^2/V]", min_value=0.0, strict=True)
         self.b.check("b [1/s]", max_value=0.0, strict=True)
         self.rho.check("rho", min_value=-1.0, strict=True)
@@ -212,7 +215,7 @@ class Scenario:
         self.friction.check("friction [deg/s^2]", min_value=0.0)
         self.theta0.check("theta0 [deg]", min_value=-ENVELOPE_DEG, max_value=ENVELOPE_DEG)
         self.noise_angle.check("noise_angle [deg]", min_value=0.0, max_value=ENVELOPE_DEG)
-        self.noise_rate.check("noise_rate [deg/s]", min_value=0.0, max_value=1e6)
+        self.noise_rate.check("noise_rate [deg/s]", min_value=0.0, max_value=MAX_NOISE_RATE)
         self.quantization.check("quantization [deg]", min_value=0.0, max_value=ENVELOPE_DEG)
         self.delay.check("delay [periods]", min_value=0.0, max_value=MAX_DELAY + 1.0, strict=False)
         if np.any(self.delay.high >= MAX_DELAY + 1) or np.any(
@@ -237,13 +240,10 @@ class Scenario:
         """
         if not isinstance(data, Mapping):
             raise ValueError(f"scenario: expected a mapping of fields, got {type(data).__name__}")
-        data = dict(data)
+        check(ScenarioData, data, "scenario", field_first=True)  # the written forms, strictly (astsmc_gym.schema)
+        data = plain(data)
         if "base" in data:
             base = get_scenario(data.pop("base"))
-        valid = cls.field_names()
-        unknown = sorted(set(map(str, data)) - set(valid))
-        if unknown:
-            raise ValueError(f"scenario: unknown key(s) {unknown}; valid keys are {[*valid, 'base']}")
         base = base or cls()
         if "reference" in data:
             data["reference"] = ReferenceSpec.from_data(data["reference"], base.reference)
@@ -292,6 +292,7 @@ def draw_episode(scenario: Scenario, rng: np.random.Generator, dt: float) -> tup
     sensing) and the seed of its measurement noise, in the fixed draw order (plant, start,
     reference, then the noise seed). Both envs draw through here.
     """
+    check_periods(scenario.duration, dt)  # before the reference is drawn: it allocates per period
     episode = scenario.sample(rng, dt)
     noise_seed = int(rng.integers(2**63))
     return replace(episode, sensing=scenario.sample_sensing(noise_seed)), noise_seed

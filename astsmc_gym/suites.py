@@ -33,6 +33,7 @@ from astsmc_gym.datafiles import read_data_file
 from astsmc_gym.env import check_settings, parse_noise
 from astsmc_gym.params import DT, U_MAX
 from astsmc_gym.scenarios import Scenario, resolve_scenario
+from astsmc_gym.schema import SeedRange, SuiteData, check, check_periods
 
 __all__ = [
     "FIRST_TEST_SEED",
@@ -52,7 +53,7 @@ SUITE_DIR = Path(__file__).with_name("suites")
 FIRST_TEST_SEED = 1_000_000  #: seeds from here on are reserved for the test suites
 TRAIN_SEEDS = range(0, 900_000)  #: seeds training episodes are drawn from
 VALIDATION_SEEDS = range(900_000, FIRST_TEST_SEED)  #: seeds of validation suites
-_KEYS = ("name", "scenario", "overrides", "seeds", "episodes", "dt", "u_max", "obs_noise", "tv_budget")
+_KEYS = tuple(SuiteData.model_fields)
 
 
 @dataclass(frozen=True)
@@ -100,74 +101,46 @@ class Suite:
         return replace(self, seeds=self.seeds[:episodes])
 
 
-def _seeds(value: Any, where: str) -> tuple[int, ...]:
-    if isinstance(value, Mapping):
-        unknown = sorted(set(map(str, value)) - {"start", "count"})
-        if unknown or not {"start", "count"} <= set(value):
-            raise ValueError(f"{where}: seeds: expected {{start: S, count: N}} or a list of seeds, got {dict(value)!r}")
-        start, count = value["start"], value["count"]
-        if not (isinstance(start, int) and isinstance(count, int)) or start < 0 or count < 1:
-            raise ValueError(f"{where}: seeds: start must be an integer >= 0 and count >= 1, got {dict(value)!r}")
-        return tuple(range(start, start + count))
-    if isinstance(value, Sequence) and not isinstance(value, str) and value:
-        if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value):
-            raise ValueError(f"{where}: seeds: every seed must be an integer >= 0, got {list(value)!r}")
-        if len(set(value)) != len(value):
-            raise ValueError(f"{where}: seeds: the list repeats a seed")
-        return tuple(int(s) for s in value)
-    raise ValueError(f"{where}: seeds: expected {{start: S, count: N}} or a non-empty list, got {value!r}")
+def _seeds(value: SeedRange | list[int], where: str) -> tuple[int, ...]:
+    """The validated ``seeds`` entry as a tuple (a list must not repeat a seed)."""
+    if isinstance(value, SeedRange):
+        return tuple(range(value.start, value.start + value.count))
+    if len(set(value)) != len(value):
+        repeated = next(s for s in value if value.count(s) > 1)
+        raise ValueError(f"{where}: seeds: the list repeats the seed {repeated}")
+    return tuple(value)
 
 
 def suite_from_data(data: Mapping[str, Any], where: str = "suite") -> Suite:
-    """Build a suite from its written form (see the module docstring)."""
+    """Build a suite from its written form (see the module docstring), checked by
+    :class:`astsmc_gym.schema.SuiteData` (strict types, no unknown keys) and against the
+    limits on its size (:func:`astsmc_gym.schema.check_periods`).
+    """
     if not isinstance(data, Mapping):
         raise ValueError(f"{where}: expected a mapping with keys {list(_KEYS)}, got {type(data).__name__}")
-    unknown = sorted(set(map(str, data)) - set(_KEYS))
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {unknown}; valid keys are {list(_KEYS)}")
-    for key in ("name", "scenario", "seeds"):
-        if key not in data:
-            raise ValueError(f"{where}: missing key {key!r}; a suite needs name, scenario and seeds")
-    if not isinstance(data["name"], str) or not data["name"]:
-        raise ValueError(f"{where}: name: expected a non-empty string, got {data['name']!r}")
+    spec = check(SuiteData, data, where)
     try:
-        scenario = resolve_scenario(data["scenario"])
-        overrides = data.get("overrides") or {}
-        if not isinstance(overrides, Mapping):
-            raise ValueError(f"overrides: expected a mapping of scenario fields, got {overrides!r}")
-        if overrides:
-            scenario = scenario.override(**overrides)
+        scenario = resolve_scenario(spec.scenario)
+        if spec.overrides:
+            scenario = scenario.override(**spec.overrides)
     except ValueError as e:
         raise ValueError(f"{where}: {e}") from None
-    seeds = _seeds(data["seeds"], where)
-    if "episodes" in data:
-        n = data["episodes"]
-        if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= len(seeds):
+    seeds = _seeds(spec.seeds, where)
+    if spec.episodes is not None:
+        if spec.episodes > len(seeds):
             raise ValueError(
-                f"{where}: episodes: expected an integer in [1, {len(seeds)}] (the seeds given), got {n!r}"
+                f"{where}: episodes: expected an integer in [1, {len(seeds)}] (the seeds given), got {spec.episodes!r}"
             )
-        seeds = seeds[:n]
+        seeds = seeds[: spec.episodes]
     try:
-        dt, u_max = check_settings(data.get("dt", DT), data.get("u_max", U_MAX))
-        obs_noise = parse_noise(data.get("obs_noise", 0.0))
-        budget, reason = _budget(data.get("tv_budget"))
+        dt, u_max = check_settings(DT if spec.dt is None else spec.dt, U_MAX if spec.u_max is None else spec.u_max)
+        obs_noise = parse_noise(0.0 if spec.obs_noise is None else spec.obs_noise)
+        check_periods(scenario.duration, dt, len(seeds))
     except ValueError as e:
         raise ValueError(f"{where}: {e}") from None
-    return Suite(data["name"], scenario, seeds, dt, u_max, obs_noise, budget, reason)
-
-
-def _budget(value: Any) -> tuple[float | None, str]:
-    """``tv_budget: {max: V/s, reason: text}`` as (max, reason); None: no budget."""
-    if value is None:
-        return None, ""
-    if not isinstance(value, Mapping) or set(map(str, value)) != {"max", "reason"}:
-        raise ValueError(f"tv_budget: expected {{max: V/s, reason: text}}, got {value!r}")
-    v, reason = value["max"], value["reason"]
-    if isinstance(v, bool) or not isinstance(v, int | float) or not (v > 0 and v < float("inf")):
-        raise ValueError(f"tv_budget.max: expected a positive number of V/s, got {v!r}")
-    if not isinstance(reason, str) or not reason.strip():
-        raise ValueError(f"tv_budget.reason: expected a sentence saying why, got {reason!r}")
-    return float(v), reason.strip()
+    budget = None if spec.tv_budget is None else spec.tv_budget.max
+    reason = "" if spec.tv_budget is None else spec.tv_budget.reason.strip()
+    return Suite(spec.name, scenario, seeds, dt, u_max, obs_noise, budget, reason)
 
 
 def load_suite(path: str | Path) -> Suite:

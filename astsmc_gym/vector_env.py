@@ -16,6 +16,7 @@ from astsmc_gym.core import OBS_BOUND, OBS_SIZE, ArmBatch, check_action
 from astsmc_gym.env import check_settings, episode_scenario, parse_noise
 from astsmc_gym.params import DT, N_JOINTS, U_MAX
 from astsmc_gym.scenarios import Scenario, draw_episode, resolve_scenario
+from astsmc_gym.schema import MAX_NUM_ENVS
 
 __all__ = ["ThreeDofArmVectorEnv"]
 
@@ -55,8 +56,10 @@ class ThreeDofArmVectorEnv(VectorEnv):
         max_episode_steps: int | None = 10_000,
         render_mode: str | None = None,
     ) -> None:
-        if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
+        if not (isinstance(num_envs, int | np.integer) and not isinstance(num_envs, bool) and num_envs >= 1):
             raise ValueError(f"num_envs: expected a positive integer, got {num_envs!r}")
+        if num_envs > MAX_NUM_ENVS:
+            raise ValueError(f"num_envs: {num_envs} episodes is more than the limit of {MAX_NUM_ENVS} per vector env")
         if max_episode_steps is not None and not (
             isinstance(max_episode_steps, int | np.integer) and max_episode_steps >= 1
         ):

@@ -168,7 +168,7 @@ def test_non_model_and_truncated_files_give_one_line(content, tmp_path, capsys):
     ("text", "message"),
     [
         ("name: x\nscenario: randomized\nseeds: [1]\nbogus: 1\n", "unknown key(s) ['bogus']"),
-        ("name: x\nscenario: randomized\nseeds: {start: -1, count: 3}\n", "seeds: start"),
+        ("name: x\nscenario: randomized\nseeds: {start: -1, count: 3}\n", "seeds.start: input should be greater than"),
         ("name: x\nscenario: randomized\nseeds: [1, 2]\nepisodes: 5\n", "episodes"),
         ("name: x\nscenario: randomized\nseeds: [1]\noverrides: {b: 5}\n", "b [1/s]"),
         ("name: x\nseeds: [1]\n", "missing key 'scenario'"),
