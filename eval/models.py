@@ -12,6 +12,13 @@ A model loads for prediction: its replay buffer is not allocated (``buffer_size`
 file loads once per process (a cache keyed by its path, size and modification time; the
 leaderboard builds each policy once per suite). Treat the returned model as read-only.
 
+Before any member of a zip is read, :func:`check_zip` checks the sizes its central directory
+declares (zipfile never inflates a member past its declared size): at most
+:data:`MAX_ZIP_BYTES` in all, :data:`MAX_ZIP_MEMBERS` members, and no member over 1 MiB
+inflating more than :data:`MAX_ZIP_RATIO` times its compressed size. A stored space is
+rebuilt only when it has at most :data:`MAX_SPACE_ELEMENTS` entries. The training side
+(``astsmc_train.checkpoints``) checks its checkpoints with the same :func:`check_zip`.
+
 What remains of the risk: a malicious file can still hold wrong weights (a policy that acts
 badly), and a bug in torch's or zipfile's readers could be exploited; load untrusted models
 in a sandbox all the same.
@@ -21,17 +28,38 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import math
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ALGORITHMS", "RL_EXTRA_HINT", "load_sb3_policy", "require_rl", "rl_available", "set_torch_threads"]
+__all__ = [
+    "ALGORITHMS",
+    "MAX_SPACE_ELEMENTS",
+    "MAX_ZIP_BYTES",
+    "MAX_ZIP_MEMBERS",
+    "MAX_ZIP_RATIO",
+    "RL_EXTRA_HINT",
+    "check_zip",
+    "load_sb3_policy",
+    "require_rl",
+    "rl_available",
+    "set_torch_threads",
+]
 
 ALGORITHMS = ("sac", "td3", "ppo", "a2c", "ddpg")
 #: what to install for the learned policies (a core install has neither SB3 nor torch)
 RL_EXTRA_HINT = "pip install 'astsmc-gym[rl]' (stable-baselines3 and torch, CPU wheel)"
+#: the uncompressed size [bytes] a zip's members may declare in all (a model is a few MiB)
+MAX_ZIP_BYTES = 512 * 2**20
+#: the members a zip may hold (an SB3 model has about 6)
+MAX_ZIP_MEMBERS = 64
+#: the largest uncompressed/compressed ratio of a member over 1 MiB (DEFLATE peaks near 1032)
+MAX_ZIP_RATIO = 100
+#: the entries a stored observation or action space may have (ours have 14 to 39)
+MAX_SPACE_ELEMENTS = 1_000_000
 
 
 def rl_available() -> bool:
@@ -58,27 +86,87 @@ def set_torch_threads(threads: int = 1) -> None:
         torch.set_num_threads(threads)
 
 
+def _mib(n: int) -> str:
+    return f"{n / 2**20:.0f} MiB" if n >= 2**20 else f"{n} bytes"
+
+
+def check_zip(
+    path: str | Path,
+    where: str,
+    max_bytes: int = MAX_ZIP_BYTES,
+    max_ratio: float = MAX_ZIP_RATIO,
+    max_members: int = MAX_ZIP_MEMBERS,
+) -> list[zipfile.ZipInfo]:
+    """Check what the zip ``path`` declares before any member is read (its central directory
+    only): at most ``max_members`` members, ``max_bytes`` uncompressed bytes in all, and no
+    member over 1 MiB with an uncompressed/compressed ratio above ``max_ratio``. zipfile
+    never inflates a member past its declared size (a lie fails its CRC), so the check holds.
+
+    Returns:
+        the members' ``ZipInfo``.
+
+    Raises:
+        ValueError: one line naming ``where`` (the file) and the limit it breaks, or saying it
+            is not a zip.
+    """
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if size > max_bytes:  # a stored zip is about as large as its content
+            raise ValueError(f"{where}: the file is {_mib(size)}, more than the limit of {_mib(max_bytes)}")
+        with zipfile.ZipFile(p) as z:
+            infos = z.infolist()
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError) as e:
+        raise ValueError(f"{where}: not a readable zip archive ({e})") from None
+    if len(infos) > max_members:
+        raise ValueError(f"{where}: {len(infos)} members, more than the limit of {max_members}")
+    total = sum(i.file_size for i in infos)
+    if total > max_bytes:
+        msg = f"{where}: its members declare {_mib(total)} uncompressed, more than the limit of {_mib(max_bytes)}"
+        raise ValueError(msg)
+    for i in infos:
+        if i.file_size > 2**20 and i.file_size > max_ratio * max(i.compress_size, 1):
+            ratio = i.file_size / max(i.compress_size, 1)
+            msg = f"{where}: member {i.filename!r} inflates {ratio:.0f} times, more than the limit of {max_ratio:g}"
+            raise ValueError(msg)
+    return infos
+
+
 def _algorithm_class(name: str) -> Any:
     import stable_baselines3 as sb3
 
     return getattr(sb3, name.upper())
 
 
+BOX_ONLY = "only Box spaces are supported"
+
+
 def _space_from_json(entry: dict[str, Any], key: str, where: str) -> Any:
-    """A Box space rebuilt from the plain fields SB3 writes beside the pickled one."""
+    """A Box space rebuilt from the plain fields SB3 writes beside the pickled one (at most
+    :data:`MAX_SPACE_ELEMENTS` entries).
+    """
     from gymnasium import spaces
 
     try:
         shape = tuple(json.loads(str(entry["_shape"]).replace("(", "[").replace(",)", "]").replace(")", "]")))
+    except (KeyError, ValueError, TypeError) as e:
+        raise ValueError(f"{where}: cannot rebuild {key} from the file's data ({e}); {BOX_ONLY}") from None
+    if not all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape):
+        raise ValueError(f"{where}: {key} has shape {list(shape)}; expected non-negative integers")
+    elements = math.prod(shape)
+    if elements > MAX_SPACE_ELEMENTS:
+        limit = MAX_SPACE_ELEMENTS
+        raise ValueError(f"{where}: {key} has shape {list(shape)} ({elements} entries), more than the limit of {limit}")
+    try:
         dtype = np.dtype(str(entry["dtype"]))
 
         def arr(text: str) -> np.ndarray:
             values = np.array(str(text).replace("[", " ").replace("]", " ").split(), dtype=np.float64)
-            return values.reshape(shape) if values.size == int(np.prod(shape)) else np.full(shape, values[0])
+            return values.reshape(shape) if values.size == elements else np.full(shape, values[0])
 
         low, high = arr(entry["low"]), arr(entry["high"])
-    except (KeyError, ValueError, TypeError) as e:
-        msg = f"{where}: cannot rebuild {key} from the file's data ({e}); only Box spaces are supported"
+    except (KeyError, ValueError, TypeError, IndexError) as e:
+        msg = f"{where}: cannot rebuild {key} from the file's data ({e}); {BOX_ONLY}"
         raise ValueError(msg) from None
     return spaces.Box(low.astype(dtype), high.astype(dtype), shape, dtype)
 
@@ -114,6 +202,7 @@ def _load(p: Path, algo: str | None, where: str) -> Any:
     """:func:`load_sb3_policy` without the cache."""
     if not zipfile.is_zipfile(p):
         raise ValueError(f"{where}: not a stable-baselines3 model (not a zip archive, or truncated)")
+    check_zip(p, where)  # before any member is read
     try:
         with zipfile.ZipFile(p) as z:
             names = set(z.namelist())

@@ -203,7 +203,7 @@ def test_resume_after_sigkill_continues_from_the_last_checkpoint(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.time() + 300
-        while time.time() < deadline and not list((out / "checkpoints").glob("model_replay_buffer_*_steps.pkl")):
+        while time.time() < deadline and not list((out / "checkpoints").glob("model_*_steps.json")):
             time.sleep(0.2)
         time.sleep(1.0)
     finally:
@@ -211,7 +211,7 @@ def test_resume_after_sigkill_continues_from_the_last_checkpoint(tmp_path):
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
     assert not (out / "final_model.zip").exists()
-    done = sorted(int(p.name.split("_")[1]) for p in (out / "checkpoints").glob("model_*_steps.zip"))
+    done = sorted(int(p.name.split("_")[1]) for p in (out / "checkpoints").glob("model_*_steps.json"))
     assert done, "no checkpoint before the kill"
     # resume, with a smaller total so that the test ends quickly: it continues from the checkpoint
     cfg_path = out / "config.yml"
@@ -299,7 +299,7 @@ def test_resume_skips_a_checkpoint_cut_by_the_kill(smoke, tmp_path, capsys):
     run = tmp_path / "run"
     shutil.copytree(smoke, run)
     buffers = sorted(
-        (run / "checkpoints").glob("model_replay_buffer_*_steps.pkl"), key=lambda p: int(p.name.split("_")[3])
+        (run / "checkpoints").glob("model_replay_buffer_*_steps.npz"), key=lambda p: int(p.name.split("_")[3])
     )
     assert len(buffers) >= 2
     newest = buffers[-1]
@@ -307,10 +307,11 @@ def test_resume_skips_a_checkpoint_cut_by_the_kill(smoke, tmp_path, capsys):
     config = yaml.safe_load((run / "config.yml").read_text())
     config["n_timesteps"] += 200
     (run / "config.yml").write_text(yaml.safe_dump(config))
+    (run / "final_model.zip").unlink()  # as if killed before the end
     assert main(["--out", str(run), "--resume", "--no-progress"]) == 0
     err = capsys.readouterr().err
-    assert f"skipping checkpoint {newest.name.replace('_replay_buffer', '').replace('.pkl', '.zip')}" in err
-    assert "resuming from " + buffers[-2].name.replace("_replay_buffer", "").replace(".pkl", ".zip") in err
+    assert f"skipping checkpoint {newest.name.replace('_replay_buffer', '').replace('.npz', '')}: " in err
+    assert "resuming from " + buffers[-2].name.replace("_replay_buffer", "").replace(".npz", "") in err
 
 
 def shipped_members(path):

@@ -4,7 +4,9 @@
 :class:`~astsmc_gym.residual.ResidualAgentPolicy` (exactly as the leaderboard will), scores it
 on the validation suite (seeds disjoint from every test suite) with the shared metric, logs
 ``eval/rms_deg`` to TensorBoard, appends the learning curve to ``validation.json`` and keeps
-the best model as ``best_model.zip``. Its state is in that file, so a resumed run goes on.
+the best model as ``best_model.zip``. Its state is in that file, so a resumed run goes on
+(``astsmc_train.checkpoints`` rewinds the file to the checkpoint a run resumes from, checked
+by :func:`check_validation_state`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,45 @@ from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.residual_env import ResidualSettings
 from astsmc_gym.suites import Suite, check_training_seeds
 
-__all__ = ["SpeedCallback", "ValidationCallback"]
+__all__ = ["SpeedCallback", "ValidationCallback", "check_validation_state"]
+
+#: the entries of a point of the validation curve: timesteps (SB3's, an int) and numbers
+POINT_KEYS = ("timesteps", "rms_deg", "tv_u", "failure_rate", "wall_time_s")
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def check_validation_state(state: Any, where: str) -> dict[str, Any]:
+    """``state`` (the content of ``validation.json``: ``{"curve": [point, ...], "best": point
+    or None}``), checked: each point a mapping of :data:`POINT_KEYS` (``timesteps`` a
+    non-negative int, nondecreasing along the curve; the others numbers: RMS [deg], TV of u
+    [V/s], failure rate [0-1], wall time [s]) and ``best`` one of the curve's points.
+
+    Raises:
+        ValueError: one line naming ``where`` and the first bad entry.
+    """
+    if not (isinstance(state, dict) and set(state) == {"curve", "best"} and isinstance(state["curve"], list)):
+        raise ValueError(f"{where}: expected a mapping of 'curve' (a list) and 'best', got {str(state)[:80]!r}")
+    last = -1
+    for i, point in enumerate(state["curve"]):
+        if not (isinstance(point, dict) and set(point) == set(POINT_KEYS)):
+            raise ValueError(f"{where}: curve[{i}]: expected a mapping of {list(POINT_KEYS)}, got {str(point)[:80]!r}")
+        steps = point["timesteps"]
+        if not (isinstance(steps, int) and not isinstance(steps, bool) and steps >= max(last, 0)):
+            raise ValueError(f"{where}: curve[{i}].timesteps: expected an int >= {max(last, 0)}, got {steps!r}")
+        bad = [k for k in POINT_KEYS[1:] if not _is_number(point[k])]
+        if bad:
+            raise ValueError(f"{where}: curve[{i}].{bad[0]}: expected a number, got {point[bad[0]]!r}")
+        last = steps
+    best = state["best"]
+    points = {json.dumps(p, sort_keys=True) for p in state["curve"]}  # as text: NaN equals NaN
+    if best is None and points:
+        raise ValueError(f"{where}: best: null, but the curve has {len(state['curve'])} points")
+    if best is not None and json.dumps(best, sort_keys=True) not in points:
+        raise ValueError(f"{where}: best: expected one of the curve's points or null, got {str(best)[:80]!r}")
+    return state
 
 
 class ValidationCallback(BaseCallback):
@@ -49,7 +89,12 @@ class ValidationCallback(BaseCallback):
         self.suite, self.out, self.eval_freq, self.residual, self.dt = suite, Path(out), int(eval_freq), residual, dt
         self.per_joint = per_joint
         path = self.out / "validation.json"
-        self.state: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {"curve": [], "best": None}
+        self.state: dict[str, Any] = {"curve": [], "best": None}
+        if path.exists():
+            try:
+                self.state = check_validation_state(json.loads(path.read_text()), str(path))
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+                raise ValueError(f"{str(path)!r}: unreadable ({e})") from None
         self._next = 0
         self._t0 = time.perf_counter()
 

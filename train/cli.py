@@ -10,31 +10,36 @@ and ``command.txt``, so the run can be repeated exactly; TensorBoard logs under 
 checkpoints (with the replay buffer for SAC/TD3) under ``checkpoints/``, the validation curve
 ``validation.json``, ``best_model.zip`` (best validation RMS) and ``final_model.zip``.
 ``--resume`` continues an interrupted run (even one killed with SIGKILL) from its last
-complete checkpoint. Training draws its episodes from seeds in
-``astsmc_gym.suites.TRAIN_SEEDS``, validation from ``VALIDATION_SEEDS``.
+complete checkpoint, rebuilding the model from ``config.yml`` and loading the checkpoint as
+data only (``astsmc_train.checkpoints``: nothing in a run folder is ever executed), after
+setting the folder back to that checkpoint (later validation points and best model dropped);
+on a finished run it does nothing. A run folder has one writer (``OUT/.lock``), and a config
+is checked in full (the env and the model are built) before the folder is created. Training
+draws its episodes from seeds in ``astsmc_gym.suites.TRAIN_SEEDS``, validation from
+``VALIDATION_SEEDS``.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import re
 import shlex
 import sys
 import time
-import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from astsmc_eval.cli import Parser, run
-from astsmc_eval.io import write_atomic
+from astsmc_eval.io import check_writable, write_atomic, write_with
 from astsmc_gym import RESIDUAL_ENV_ID
 from astsmc_gym.params import DT
 from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, Suite, check_training_seeds, load_suite
 
-__all__ = ["check_out_folder", "load_hyperparams", "main", "saved_args", "train"]
+__all__ = ["check_out_folder", "load_hyperparams", "main", "resolve_params", "saved_args", "train"]
 
 HYPERPARAMS = Path(__file__).with_name("hyperparams")
 #: keys of ours beside SB3's constructor arguments
@@ -124,77 +129,92 @@ def _sb3_arguments(algo: str) -> list[str]:
     return [p for p in inspect.signature(ALGORITHMS[algo].__init__).parameters if p not in ("self", "env", "policy")]
 
 
-def _checkpoints(folder: Path, off_policy: bool) -> list[tuple[Path, Path | None]]:
-    """The checkpoints whose files are all there, newest first."""
-    found = []
-    for z in folder.glob("model_*_steps.zip"):
-        m = re.fullmatch(r"model_(\d+)_steps\.zip", z.name)
-        if m:
-            found.append((int(m.group(1)), z))
-    out = []
-    for steps, z in sorted(found, reverse=True):
-        buf = folder / f"model_replay_buffer_{steps}_steps.pkl"
-        if zipfile.is_zipfile(z) and (buf.exists() or not off_policy):
-            out.append((z, buf if off_policy else None))
-    return out
+def resolve_params(args: argparse.Namespace) -> dict[str, Any]:
+    """A fresh run's hyperparameters: ``load_hyperparams``, then ``--timesteps`` and
+    ``--no-base`` (no ASTSMC: the full voltage range, and no adaptation gain to set).
+    """
+    params = load_hyperparams(args.algo, args.config)
+    if args.timesteps is not None:
+        params["n_timesteps"] = args.timesteps
+    if args.no_base:
+        kept = {k: v for k, v in params.get("env_kwargs", {}).items() if k != "base_kappa"}
+        params["env_kwargs"] = {**kept, "base": False, "residual_limit": None}
+    return params
 
 
-def _load_checkpoint(cls: Any, folder: Path, off_policy: bool, env: Any, tb: str) -> Any:
-    """The newest checkpoint that loads whole (a SIGKILL may have cut the last one's files)."""
-    for model_path, buffer_path in _checkpoints(folder, off_policy):
-        try:
-            model = cls.load(model_path, env=env, device="cpu", tensorboard_log=tb)  # our own, trusted file
-            if buffer_path is not None:
-                model.load_replay_buffer(buffer_path)
-        except Exception as e:  # a truncated zip or pickle: fall back to the one before
-            print(f"skipping checkpoint {model_path.name}: {type(e).__name__}: {e}", file=sys.stderr)
-            continue
-        print(f"resuming from {model_path.name} at {model.num_timesteps} steps", file=sys.stderr)
-        return model
-    return None
+@dataclass
+class Built:
+    """What a run trains with, built from its config before anything is written.
+
+    ``make_model`` builds a fresh model (the same each call: seeded, last layer zeroed);
+    ``model`` is one. ``periods_per_step`` is the control periods per SB3 timestep;
+    ``total``, ``eval_freq`` and ``checkpoint_freq`` are in SB3 timesteps.
+    """
+
+    env: Any
+    make_model: Callable[[], Any]
+    model: Any
+    residual: Any
+    per_joint: bool
+    periods_per_step: float
+    suite: Suite
+    total: int
+    eval_freq: int
+    checkpoint_freq: int
 
 
-def train(args: argparse.Namespace, command: str) -> Path:
-    """Run (or resume) one training; returns the run's folder."""
+def _positive(params: dict[str, Any], key: str) -> int:
+    """``params[key]``, which must be a positive integer."""
+    value = params.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{key}: expected a positive integer, got {value!r}")
+    return value
+
+
+def _number(params: dict[str, Any], key: str, default: float | None, low: float, what: str) -> float | None:
+    """``params[key]`` (``default`` when absent or null), a finite number above ``low``."""
+    value = params.get(key, default)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > low):
+        raise ValueError(f"{key}: expected {what}, got {value!r}")
+    return float(value)
+
+
+def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
+    """The env and a fresh model of the run in ``out`` as ``params`` (its resolved config) and
+    ``args`` (algo, seed, threads) say, writing nothing: a config that cannot train fails here.
+
+    Raises:
+        ValueError: one line naming the bad key.
+    """
     import torch
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecMonitor
 
     from astsmc_baselines.residual import make_residual_vector_env
     from astsmc_train.algorithms import ALGORITHMS, zero_last_layer
-    from astsmc_train.callbacks import SpeedCallback, ValidationCallback
     from astsmc_train.vec_env import NativeVecEnv, PerJointVecEnv
 
-    out = Path(args.out)
-    check_out_folder(out, args.resume)
-    if args.resume and not (out / "config.yml").exists():
-        raise ValueError(f"--resume: {str(out)!r} holds no run to resume (no config.yml)")
-    if args.resume:  # the run's own settings, whatever the flags say now
-        params = yaml.safe_load((out / "config.yml").read_text())
-        saved = saved_args(out)
-        for key in ("algo", "seed", "no_base"):
-            if key in saved:
-                setattr(args, key, saved[key])
-    else:
-        params = load_hyperparams(args.algo, args.config)  # a bad config fails before the folder exists
-        if args.timesteps is not None:
-            params["n_timesteps"] = args.timesteps
-        if args.no_base:  # no ASTSMC: the full voltage range, and no adaptation gain to set
-            kept = {k: v for k, v in params.get("env_kwargs", {}).items() if k != "base_kappa"}
-            params["env_kwargs"] = {**kept, "base": False, "residual_limit": None}
-        out.mkdir(parents=True, exist_ok=True)
-        write_atomic(out / "config.yml", yaml.safe_dump(params, sort_keys=True))
-        write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
-        write_atomic(out / "command.txt", command + "\n")
-    n_envs = int(params["n_envs"])
+    missing = [k for k in ("policy", "n_envs", "n_timesteps", "eval_freq", "checkpoint_freq") if k not in params]
+    if missing:
+        raise ValueError(f"config: missing key(s) {missing}")
+    n_envs = _positive(params, "n_envs")
+    total, eval_freq, checkpoint_freq = (_positive(params, k) for k in ("n_timesteps", "eval_freq", "checkpoint_freq"))
     seeds = [TRAIN_SEEDS.start + args.seed * n_envs + i for i in range(n_envs)]
     check_training_seeds(seeds)
     torch.set_num_threads(max(1, args.threads))
-    env_kwargs = dict(params.get("env_kwargs", {}))
-    venv = make_residual_vector_env(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
+    env_kwargs = params.get("env_kwargs") or {}
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"env_kwargs: expected a mapping, got {env_kwargs!r}")
+    try:
+        venv = make_residual_vector_env(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
+    except TypeError as e:  # an unknown keyword
+        raise ValueError(f"env_kwargs: {e}") from None
     residual = venv.residual_settings
-    per_joint = bool(params.get("per_joint", False))
+    per_joint = params.get("per_joint", False)
+    if not isinstance(per_joint, bool):
+        raise ValueError(f"per_joint: expected true or false, got {per_joint!r}")
     if params.get("joint_weights") is not None and not per_joint:
         raise ValueError("joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
     env = VecMonitor(PerJointVecEnv(venv, params.get("joint_weights")) if per_joint else NativeVecEnv(venv))
@@ -202,68 +222,200 @@ def train(args: argparse.Namespace, command: str) -> Path:
     env.seed(seeds[0])
     cls = ALGORITHMS[args.algo]
     kwargs = {k: schedule(k, v) if k in SCHEDULED else v for k, v in params.items() if k not in EXTRA_KEYS}
-    if params.get("noise_type") == "normal":
+    noise_type = params.get("noise_type")
+    if noise_type == "normal":
+        std = _number(params, "noise_std", None, 0.0, "a positive number with noise_type: normal")
+        if std is None:
+            raise ValueError("noise_std: expected a positive number with noise_type: normal, got none")
         dims = env.action_space.shape[0]
-        kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * dims, sigma=[float(params["noise_std"])] * dims)
-    model = None
+        kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * dims, sigma=[std] * dims)
+    elif noise_type is not None:
+        raise ValueError(f"noise_type: expected 'normal' or null, got {noise_type!r}")
+    initial_std = _number(params, "initial_std", None, 0.0, "null or a positive number")
+    warmup_std = _number(params, "warmup_std", 0.1, -1e-300, "a non-negative number")
+    try:
+        suite = validation_episodes(params)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"eval_episodes: {e}") from None
+    tb = str(out / "tb")
+
+    def make_model() -> Any:
+        try:
+            model = cls(params["policy"], env, seed=args.seed, device="cpu", tensorboard_log=tb, verbose=0, **kwargs)
+        except (TypeError, ValueError, AssertionError, KeyError) as e:
+            why = " ".join(f"{type(e).__name__}: {e}".split())
+            raise ValueError(f"config: cannot build {args.algo.upper()} from these hyperparameters ({why})") from None
+        zero_last_layer(model, initial_std)
+        if hasattr(model, "warmup_std"):
+            model.warmup_std = warmup_std
+        return model
+
+    return Built(
+        env, make_model, make_model(), residual, per_joint, periods_per_step, suite, total, eval_freq, checkpoint_freq
+    )
+
+
+def train(args: argparse.Namespace, command: str) -> Path:
+    """Run (or resume) one training; returns the run's folder.
+
+    Raises:
+        ValueError: one line, before any work, for a bad config or argument, or an ``--out``
+            that is a file, is not writable, holds another run, holds no run to resume, or is
+            in use by another writer.
+    """
+    from astsmc_train.checkpoints import load_latest, lock_folder, rewind, start_over
+
+    out = Path(args.out)
+    check_out_folder(out, args.resume)
     if args.resume:
-        model = _load_checkpoint(cls, out / "checkpoints", args.algo != "ppo", env, str(out / "tb"))
-    resumed = model is not None
-    if args.resume and not resumed:
-        print("no complete checkpoint to resume from: starting this run from scratch", file=sys.stderr)
-    if model is None:
-        model = cls(
-            params["policy"], env, seed=args.seed, device="cpu", tensorboard_log=str(out / "tb"), verbose=0, **kwargs
+        if _finished(out):
+            return out
+        if not (out / "config.yml").exists():
+            raise ValueError(f"--resume: {str(out)!r} holds no run to resume (no config.yml)")
+        with lock_folder(out):
+            if _finished(out):  # its writer finished while we waited for the lock
+                return out
+            built = build(args, _resumed_params(args, out), out)
+            model, ckpt, state = load_latest(out / "checkpoints", built.make_model, built.model)
+            if ckpt is None:
+                print("no complete checkpoint to resume from: starting this run from scratch", file=sys.stderr)
+                start_over(out, out / "checkpoints")
+            else:
+                rewind(out, ckpt, state)
+                print(f"resuming from {ckpt.name} at {model.num_timesteps} steps", file=sys.stderr)
+            _learn(args, out, built, model, resumed=ckpt is not None)
+        return out
+    params = resolve_params(args)
+    built = build(args, params, out)  # the config in full, before the folder exists
+    out.mkdir(parents=True, exist_ok=True)
+    with lock_folder(out):
+        check_out_folder(out, False)  # again, now that no one else can write to it
+        write_atomic(out / "config.yml", yaml.safe_dump(params, sort_keys=True))
+        write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
+        write_atomic(out / "command.txt", command + "\n")
+        _learn(args, out, built, built.model, resumed=False)
+    return out
+
+
+def _finished(out: Path) -> bool:
+    """Whether the run in ``out`` has finished (its ``final_model.zip``); says so if it has."""
+    if (out / "final_model.zip").is_file():
+        print(f"--resume: the run in {str(out)!r} has finished (final_model.zip); nothing to do")
+        return True
+    return False
+
+
+def _resumed_params(args: argparse.Namespace, out: Path) -> dict[str, Any]:
+    """The resumed run's own config and algorithm, seed and ``--no-base``, whatever the flags
+    say now (both files read as plain YAML, checked).
+    """
+    from astsmc_gym.datafiles import read_data_file
+
+    for key, value in saved_args(out, strict=True).items():
+        if key in ("algo", "seed", "no_base"):
+            setattr(args, key, value)
+    path = out / "config.yml"
+    params = read_data_file(path, "config")
+    if not isinstance(params, dict):
+        raise ValueError(f"config file {str(path)!r}: expected a mapping of hyperparameters")
+    return params
+
+
+def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resumed: bool) -> None:
+    """Train ``model`` up to the run's budget with validation and checkpoints; write
+    ``final_model.zip`` and report the agent steps it ran (as ``model.num_timesteps`` counts).
+    """
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from astsmc_train.callbacks import SpeedCallback, ValidationCallback
+    from astsmc_train.checkpoints import CheckpointCallback
+
+    learning_starts = getattr(model, "learning_starts", None)
+    if learning_starts is not None and built.total <= learning_starts:
+        print(
+            f"astsmc-train: warning: the budget of {built.total} agent steps ends at or before learning_starts "
+            f"({learning_starts}): the agent learns nothing",
+            file=sys.stderr,
         )
-        zero_last_layer(model, params.get("initial_std"))
-    if hasattr(model, "warmup_std"):
-        model.warmup_std = float(params.get("warmup_std", 0.1))
-    suite = validation_episodes(params)
-    callbacks = CallbackList(
+    validation = ValidationCallback(built.suite, out, built.eval_freq, built.residual, DT, built.per_joint)
+    callbacks = CallbackList(  # validation first: a checkpoint at the same step holds its point
         [
-            CheckpointCallback(
-                max(1, int(params["checkpoint_freq"]) // env.num_envs),  # SB3 timesteps, over its sub-envs
-                str(out / "checkpoints"),
-                name_prefix="model",
-                save_replay_buffer=args.algo != "ppo",
-            ),
-            ValidationCallback(suite, out, int(params["eval_freq"]), residual, DT, per_joint),
-            SpeedCallback(periods_per_step),
+            validation,
+            CheckpointCallback(built.checkpoint_freq, out / "checkpoints", validation),
+            SpeedCallback(built.periods_per_step),
         ]
     )
-    total = int(params["n_timesteps"])
-    remaining = max(0, total - model.num_timesteps)
+    start = int(model.num_timesteps)
+    asked = max(0, built.total - start)
     t0 = time.perf_counter()
     model.learn(
-        remaining,
+        asked,
         callback=callbacks,
         progress_bar=not args.no_progress,
         reset_num_timesteps=not resumed,
         tb_log_name="run",
     )
     wall = time.perf_counter() - t0
-    model.save(out / "final_model.zip")
-    periods = round(remaining * periods_per_step)
+    write_with(out / "final_model.zip", lambda tmp: model.save(tmp))  # there only when finished
+    ran = int(model.num_timesteps) - start
+    periods = round(ran * built.periods_per_step)
+    note = ""
+    if ran != asked:
+        unit = f"rollouts of {model.n_steps * model.n_envs}" if hasattr(model, "n_steps") else f"{model.n_envs} at once"
+        note = f" (asked for {asked}: {args.algo.upper()} steps in {unit})"
     print(
-        f"trained {remaining} agent steps ({periods / 1e6:.1f} M env-steps) in {wall:.0f} s: "
+        f"trained {ran} agent steps{note} ({periods / 1e6:.1f} M env-steps) in {wall:.0f} s: "
         f"{periods / max(wall, 1e-9):.0f} env-steps/s; run in {out}"
     )
-    return out
 
 
 def check_out_folder(out: Path, resume: bool) -> None:
-    """Refuse an ``--out`` that already holds files, unless the run is resumed."""
-    if out.exists() and any(out.iterdir()) and not resume:
+    """Refuse an ``--out`` that is a file, is not writable, or already holds files (its lock
+    file aside), unless the run is resumed.
+    """
+    from astsmc_train.checkpoints import LOCK_NAME
+
+    check_writable(out, "--out", "a folder")
+    if out.is_dir() and any(p.name != LOCK_NAME for p in out.iterdir()) and not resume:
         raise ValueError(f"--out: {str(out)!r} already holds a run; pass --resume to continue it, or another folder")
 
 
-def saved_args(out: Path) -> dict[str, Any]:
-    """The ``args.yml`` of the run in ``out`` ({} when there is none or it is unreadable)."""
-    try:
-        saved = yaml.safe_load((out / "args.yml").read_text())
-    except (OSError, yaml.YAMLError):
+#: what ``args.yml`` may say of the entries a resume reads back
+_SAVED_TYPES: dict[str, tuple[str, Callable[[Any], bool]]] = {
+    "algo": (f"one of {list(ALGOS)}", lambda v: v in ALGOS),
+    "seed": ("a non-negative integer", lambda v: type(v) is int and v >= 0),
+    "seeds": (
+        "a list of non-negative integers",
+        lambda v: v is None or (isinstance(v, list) and bool(v) and all(type(s) is int and s >= 0 for s in v)),
+    ),
+    "no_base": ("true or false", lambda v: isinstance(v, bool)),
+    "timesteps": ("null or a positive integer", lambda v: v is None or (type(v) is int and v > 0)),
+    "config": ("null or a path", lambda v: v is None or isinstance(v, str)),
+}
+
+
+def saved_args(out: Path, strict: bool = False) -> dict[str, Any]:
+    """The ``args.yml`` of the run in ``out`` ({} when there is none). An unreadable one, or
+    one whose entries a resume reads back have the wrong type, is {}, or with ``strict`` a
+    one-line ``ValueError``.
+    """
+    from astsmc_gym.datafiles import read_data_file
+
+    path = out / "args.yml"
+    if not path.is_file():
         return {}
-    return saved if isinstance(saved, dict) else {}
+    try:
+        saved = read_data_file(path, "args")  # safe YAML: a python tag is an error
+        if not isinstance(saved, dict):
+            raise ValueError(f"args file {str(path)!r}: expected a mapping, got {type(saved).__name__}")
+        for key, (expected, ok) in _SAVED_TYPES.items():
+            if key in saved and not ok(saved[key]):
+                raise ValueError(f"args file {str(path)!r}: {key}: expected {expected}, got {saved[key]!r}")
+    except ValueError:
+        if strict:
+            raise
+        return {}
+    return saved
 
 
 def parser() -> Parser:
@@ -305,7 +457,7 @@ def _main(args: argparse.Namespace, command: str) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs: expected a positive number, got {args.jobs}")
     if args.resume and args.seeds is None:  # an ensemble's folder resumes as an ensemble
-        saved = saved_args(Path(args.out))
+        saved = saved_args(Path(args.out), strict=True)
         if saved.get("seeds"):
             for key in ("algo", "seeds", "no_base", "timesteps", "config"):
                 setattr(args, key, saved.get(key, getattr(args, key)))

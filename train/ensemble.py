@@ -7,7 +7,10 @@ threads. A member's output goes to ``OUT/seed_S.log``. When every member has fin
 ``OUT/ensemble.yml`` (:mod:`astsmc_eval.ensemble`) lists their ``best_model.zip``: as a policy the
 ensemble acts with the mean of the members' deterministic actions. ``--resume`` continues
 every member that has not finished (from its last checkpoint, or from scratch if it had none)
-and leaves finished ones alone. A progress bar counts the members' validated timesteps.
+and leaves finished ones alone; on a finished ensemble it does nothing. The ensemble's folder
+has one writer (``OUT/.lock``, held for the whole run; each member locks its own folder), and
+its config is checked in full (one member's env and model are built) before the folder is
+created. A progress bar counts the members' validated timesteps.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import yaml
 
 from astsmc_eval.ensemble import MANIFEST, write_manifest
 from astsmc_eval.io import write_atomic
-from astsmc_train.cli import check_out_folder, load_hyperparams
+from astsmc_train.cli import build, check_out_folder, resolve_params
 
 __all__ = ["member_command", "member_dir", "train_ensemble"]
 
@@ -70,24 +73,46 @@ def train_ensemble(args: argparse.Namespace, command: str) -> Path:
         ValueError: a bad configuration (before anything is written), an ``--out`` that holds
             another run, or members that failed (naming their seeds and logs).
     """
-    from tqdm import tqdm
+    from astsmc_train.checkpoints import lock_folder
 
     seeds = list(dict.fromkeys(args.seeds))
     if len(seeds) != len(args.seeds):
         raise ValueError(f"--seeds: expected distinct seeds, got {args.seeds}")
-    params = load_hyperparams(args.algo, args.config)  # a bad config fails before the folder exists
-    total = int(args.timesteps if args.timesteps is not None else params["n_timesteps"])
     out = Path(args.out)
     check_out_folder(out, args.resume)
     runs = {s: member_dir(out, s) for s in seeds}
-    if args.resume and not any((r / "config.yml").is_file() for r in runs.values()):
-        raise ValueError(f"--resume: {str(out)!r} holds no ensemble to resume (no seed_S/config.yml)")
+    if args.resume and (out / MANIFEST).is_file() and all((r / "final_model.zip").is_file() for r in runs.values()):
+        print(f"--resume: the ensemble in {str(out)!r} has finished ({MANIFEST}); nothing to do")
+        return out / MANIFEST
+    params = resolve_params(args)  # a bad config fails before the folder exists
+    if args.resume:
+        if not any((r / "config.yml").is_file() for r in runs.values()):
+            raise ValueError(f"--resume: {str(out)!r} holds no ensemble to resume (no seed_S/config.yml)")
+    else:  # the config in full, before the folder exists: the first member's env and model, built
+        from astsmc_gym.suites import TRAIN_SEEDS, check_training_seeds
+
+        build(argparse.Namespace(**{**vars(args), "seed": seeds[0], "threads": 1}), params, runs[seeds[0]])
+        n_envs = int(params["n_envs"])
+        check_training_seeds([TRAIN_SEEDS.start + s * n_envs + i for s in seeds for i in range(n_envs)])
+    out.mkdir(parents=True, exist_ok=True)
+    with lock_folder(out):
+        if not args.resume:
+            check_out_folder(out, False)  # again, now that no one else can write to it
+            write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
+            write_atomic(out / "command.txt", command + "\n")
+        return _run_members(args, command, out, seeds, runs, int(params["n_timesteps"]))
+
+
+def _run_members(
+    args: argparse.Namespace, command: str, out: Path, seeds: list[int], runs: dict[int, Path], total: int
+) -> Path:
+    """Run the members that have not finished, at most ``--jobs`` at once, then write the
+    manifest; ``total`` is each member's budget [SB3 timesteps].
+    """
+    from tqdm import tqdm
+
     jobs = max(1, min(args.jobs or os.cpu_count() or 1, len(seeds)))
     threads = max(1, args.threads // jobs)
-    out.mkdir(parents=True, exist_ok=True)
-    if not args.resume:
-        write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
-        write_atomic(out / "command.txt", command + "\n")
     todo = [s for s in seeds if not (runs[s] / "final_model.zip").is_file()]
     running: dict[int, subprocess.Popen[bytes]] = {}
     failed: list[int] = []
