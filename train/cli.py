@@ -22,6 +22,7 @@ draws its episodes from seeds in ``astsmc_gym.suites.TRAIN_SEEDS``, validation f
 from __future__ import annotations
 
 import argparse
+import copy
 import math
 import shlex
 import sys
@@ -38,26 +39,13 @@ from astsmc_eval.io import check_writable, write_atomic, write_with
 from astsmc_gym import RESIDUAL_ENV_ID
 from astsmc_gym.params import DT
 from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, Suite, check_training_seeds, load_suite
+from astsmc_train.config import PROJECT_KEYS, PROJECT_ONLY_KEYS
 
 __all__ = ["check_out_folder", "load_hyperparams", "main", "resolve_params", "saved_args", "train"]
 
 HYPERPARAMS = Path(__file__).with_name("hyperparams")
 #: keys of ours beside SB3's constructor arguments
-EXTRA_KEYS = (
-    "n_timesteps",
-    "policy",
-    "n_envs",
-    "env_kwargs",
-    "warmup_std",
-    "initial_std",
-    "eval_freq",
-    "eval_episodes",
-    "checkpoint_freq",
-    "noise_type",
-    "noise_std",
-    "per_joint",
-    "joint_weights",
-)
+EXTRA_KEYS = ("n_timesteps", "policy", "n_envs", *PROJECT_KEYS)
 ALGOS = ("sac", "td3", "ppo")
 
 
@@ -85,32 +73,76 @@ def schedule(name: str, value: Any) -> Any:
     return LinearSchedule(start, 0.0, 1.0)
 
 
+#: this project's section of a hyperparameter file in rl-baselines3-zoo's layout: the zoo reads
+#: only the env id's entry (and would pass these keys to the algorithm if they were there)
+PROJECT_SECTION = "astsmc-train"
+
+
 def load_hyperparams(algo: str, config: str | Path | None = None, env_id: str = RESIDUAL_ENV_ID) -> dict[str, Any]:
-    """The algorithm's defaults for ``env_id``, updated by a ``--config`` YAML file."""
+    """The algorithm's defaults for ``env_id`` (``train/hyperparams/ALGO.yml``), updated by a
+    ``--config`` file, checked in full (:func:`check_params`).
+
+    A file is in rl-baselines3-zoo's layout, ``{ENV_ID: {zoo and SB3 keys}, astsmc-train:
+    {this project's keys}}`` (the shipped files run unmodified with ``rl_zoo3.train``), or, for
+    ``--config``, a flat mapping of any keys.
+
+    Raises:
+        ValueError: one line naming the file, the key and what was expected.
+    """
+    from astsmc_gym.datafiles import parse_yaml, read_data_file
+
     if algo not in ALGOS:
         raise ValueError(f"--algo: {algo!r} is not one of {list(ALGOS)}")
-    table = yaml.safe_load((HYPERPARAMS / f"{algo}.yml").read_text())
-    params = dict(table[env_id])
+    path = HYPERPARAMS / f"{algo}.yml"
+    where = f"hyperparameter file {str(path)!r}"
+    params = _sections(parse_yaml(path.read_text(), where), env_id, where, zoo_only=True)
     if config is not None:
-        from astsmc_gym.datafiles import read_data_file
-
-        extra = read_data_file(config, "config")
-        if isinstance(extra, dict) and env_id in extra:  # the zoo's layout, keyed by env id
-            extra = extra[env_id]
-        if not isinstance(extra, dict):
-            raise ValueError(f"config file {str(config)!r}: expected a mapping of hyperparameters")
-        unknown = sorted(set(extra) - set(params) - set(_sb3_arguments(algo)) - set(EXTRA_KEYS))
-        if unknown:
-            valid = sorted(set(params) | set(_sb3_arguments(algo)) | set(EXTRA_KEYS))
-            raise ValueError(f"config file {str(config)!r}: unknown key(s) {unknown}; valid keys are {valid}")
-        params.update(extra)
-    for key in SCHEDULED:  # a bad schedule fails here, before a run's folder is written
-        if key in params:
-            schedule(key, params[key])
+        where = f"config file {str(config)!r}"
+        params.update(_sections(read_data_file(config, "config"), env_id, where, zoo_only=False))
+    params = check_params(params, algo, where)
     try:
         validation_episodes(params)
     except (TypeError, ValueError) as e:
         raise ValueError(f"eval_episodes: {e}") from None
+    return params
+
+
+def _sections(data: Any, env_id: str, where: str, zoo_only: bool) -> dict[str, Any]:
+    """The hyperparameters of a file: its env id's entry with its ``astsmc-train`` section, or
+    (``zoo_only`` False) a flat mapping. In the zoo's layout this project's keys must sit in
+    ``astsmc-train``, where rl_zoo3 does not pass them to the algorithm.
+    """
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a mapping of hyperparameters, got {type(data).__name__}")
+    if env_id not in data and PROJECT_SECTION not in data:
+        if zoo_only:
+            raise ValueError(f"{where}: expected an entry {env_id!r} (rl-baselines3-zoo's layout)")
+        return dict(data)
+    zoo, ours = data.get(env_id) or {}, data.get(PROJECT_SECTION) or {}
+    for name, section in ((env_id, zoo), (PROJECT_SECTION, ours)):
+        if not isinstance(section, dict):
+            raise ValueError(f"{where}: {name}: expected a mapping of hyperparameters, got {section!r}")
+    misplaced = sorted(k for k in zoo if k in PROJECT_ONLY_KEYS)
+    if misplaced:
+        raise ValueError(
+            f"{where}: {env_id}: key(s) {misplaced} belong under {PROJECT_SECTION}: (rl_zoo3 would pass them to SB3)"
+        )
+    both = sorted(set(zoo) & set(ours))
+    if both:
+        raise ValueError(f"{where}: key(s) {both} are given under both {env_id} and {PROJECT_SECTION}")
+    return {**zoo, **ours}
+
+
+def check_params(params: dict[str, Any], algo: str, where: str) -> dict[str, Any]:
+    """A run's hyperparameters checked by :func:`astsmc_train.config.check_config` against
+    ``algo``'s arguments (strict types, limits, no unknown keys).
+    """
+    from astsmc_train.config import check_config
+
+    params = check_config(params, algo, _sb3_arguments(algo), where)
+    for key in SCHEDULED:  # "lin_X" as SB3 will take it
+        if key in params:
+            schedule(key, params[key])
     return params
 
 
@@ -221,14 +253,14 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
     periods_per_step = residual.decision_period * n_envs / env.num_envs  # control periods per SB3 timestep
     env.seed(seeds[0])
     cls = ALGORITHMS[args.algo]
-    kwargs = {k: schedule(k, v) if k in SCHEDULED else v for k, v in params.items() if k not in EXTRA_KEYS}
+    saved = copy.deepcopy(params)  # SB3 adds entries to the policy_kwargs it is given
+    sb3_keys = [k for k in saved if k not in EXTRA_KEYS]
     noise_type = params.get("noise_type")
+    std = None
     if noise_type == "normal":
         std = _number(params, "noise_std", None, 0.0, "a positive number with noise_type: normal")
         if std is None:
             raise ValueError("noise_std: expected a positive number with noise_type: normal, got none")
-        dims = env.action_space.shape[0]
-        kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * dims, sigma=[std] * dims)
     elif noise_type is not None:
         raise ValueError(f"noise_type: expected 'normal' or null, got {noise_type!r}")
     initial_std = _number(params, "initial_std", None, 0.0, "null or a positive number")
@@ -240,8 +272,12 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
     tb = str(out / "tb")
 
     def make_model() -> Any:
+        kwargs = {k: schedule(k, saved[k]) if k in SCHEDULED else copy.deepcopy(saved[k]) for k in sb3_keys}
+        if std is not None:
+            dims = env.action_space.shape[0]
+            kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * dims, sigma=[std] * dims)
         try:
-            model = cls(params["policy"], env, seed=args.seed, device="cpu", tensorboard_log=tb, verbose=0, **kwargs)
+            model = cls(saved["policy"], env, seed=args.seed, device="cpu", tensorboard_log=tb, verbose=0, **kwargs)
         except (TypeError, ValueError, AssertionError, KeyError) as e:
             why = " ".join(f"{type(e).__name__}: {e}".split())
             raise ValueError(f"config: cannot build {args.algo.upper()} from these hyperparameters ({why})") from None
@@ -318,7 +354,7 @@ def _resumed_params(args: argparse.Namespace, out: Path) -> dict[str, Any]:
     params = read_data_file(path, "config")
     if not isinstance(params, dict):
         raise ValueError(f"config file {str(path)!r}: expected a mapping of hyperparameters")
-    return params
+    return check_params(params, str(args.algo), f"config file {str(path)!r}")
 
 
 def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resumed: bool) -> None:
@@ -361,7 +397,7 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
     periods = round(ran * built.periods_per_step)
     note = ""
     if ran != asked:
-        unit = f"rollouts of {model.n_steps * model.n_envs}" if hasattr(model, "n_steps") else f"{model.n_envs} at once"
+        unit = f"rollouts of {model.n_steps * model.n_envs}" if args.algo == "ppo" else f"{model.n_envs} at once"
         note = f" (asked for {asked}: {args.algo.upper()} steps in {unit})"
     print(
         f"trained {ran} agent steps{note} ({periods / 1e6:.1f} M env-steps) in {wall:.0f} s: "

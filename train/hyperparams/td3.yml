@@ -1,4 +1,4 @@
-# TD3 on the residual env (rl-baselines3-zoo layout; see sac.yml for the extra keys).
+# TD3 on the residual env (rl-baselines3-zoo layout; this project's keys under astsmc-train; see sac.yml).
 ThreeDofArmResidual-v0:
   n_timesteps: 600000
   policy: MlpPolicy
@@ -18,6 +18,8 @@ ThreeDofArmResidual-v0:
   env_kwargs:
     residual_limit: 3.0
     rate_penalty: 0.05
+# this project's keys (astsmc-train reads them; rl_zoo3 reads only the entry above)
+astsmc-train:
   warmup_std: 0.1
   eval_freq: 50000
   eval_episodes: 16

@@ -1,0 +1,102 @@
+"""Training configs: one strict schema (astsmc_train.config), rl-baselines3-zoo's layout, no folder
+for a rejected config, and the shipped files running unmodified with rl_zoo3."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from astsmc_train.cli import ALGOS, HYPERPARAMS, PROJECT_SECTION, load_hyperparams, main
+from astsmc_train.config import PROJECT_ONLY_KEYS
+
+ENV = "ThreeDofArmResidual-v0"
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ({"per_joint": "false"}, "per_joint: input should be a valid boolean, got 'false'"),
+        ({"per_joint": 0}, "per_joint: input should be a valid boolean, got 0"),
+        ({"n_timesteps": -100}, "n_timesteps: input should be greater than or equal to 1, got -100"),
+        ({"n_timesteps": 1e5}, "n_timesteps: input should be a valid integer"),
+        ({"n_timesteps": True}, "n_timesteps: input should be a valid integer"),
+        ({"n_envs": 1_000_000}, "n_envs: input should be less than or equal to 1024"),
+        ({"buffer_size": 10**9}, "buffer_size: input should be less than or equal to 10000000"),
+        ({"learning_rate": "3e-4"}, "learning_rate"),
+        ({"learning_rate": "exp_0.1"}, "learning_rate"),
+        ({"gamma": 1.5}, "gamma: input should be less than or equal to 1"),
+        ({"env_kwargs": {"observer": "yes"}}, "env_kwargs.observer: input should be a valid boolean"),
+        ({"env_kwargs": {"decision_period": 2.5}}, "env_kwargs.decision_period: input should be a valid integer"),
+        ({"env_kwargs": {"bogus": 1}}, "env_kwargs: unknown key(s) ['bogus']"),
+        ({"policy_kwargs": "dict(net_arch=[64, 64])"}, "policy_kwargs"),
+        ({"policy_kwargs": {"net_arch": [0]}}, "policy_kwargs.net_arch"),
+        ({"joint_weights": [1.0, 1.0]}, "joint_weights: list should have at least 3 items"),
+        ({"seed": 3}, "'seed' is set by astsmc-train --seed, not in a config file"),
+        ({"device": "cuda"}, "'device' is set by astsmc-train (always the CPU)"),
+        ({"n_epochs": 4}, "unknown key(s) ['n_epochs'] for SAC"),
+        ({"bogus": 1}, "unknown key(s) ['bogus'] for SAC"),
+        ({"eval_episodes": 10_000}, "eval_episodes: input should be less than or equal to 100"),
+    ],
+)
+def test_config_files_are_checked_strictly_in_one_line(extra, message, tmp_path):
+    cfg = tmp_path / "c.yml"
+    cfg.write_text(yaml.safe_dump(extra))
+    with pytest.raises(ValueError) as info:
+        load_hyperparams("sac", cfg)
+    text = str(info.value)
+    assert message in text and "\n" not in text and str(cfg) in text
+
+
+def test_zoo_layout_keeps_this_projects_keys_out_of_the_algorithms_entry(tmp_path):
+    cfg = tmp_path / "zoo.yml"
+    cfg.write_text(yaml.safe_dump({ENV: {"warmup_std": 0.2}}))
+    with pytest.raises(ValueError, match=r"\['warmup_std'\] belong under astsmc-train"):
+        load_hyperparams("sac", cfg)
+    cfg.write_text(yaml.safe_dump({ENV: {"batch_size": 32}, PROJECT_SECTION: {"warmup_std": 0.2}}))
+    params = load_hyperparams("sac", cfg)
+    assert params["batch_size"] == 32 and params["warmup_std"] == 0.2
+    cfg.write_text(yaml.safe_dump({ENV: {"batch_size": 32}, PROJECT_SECTION: {"batch_size": 64}}))
+    with pytest.raises(ValueError, match=r"\['batch_size'\] are given under both"):
+        load_hyperparams("sac", cfg)
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_shipped_files_hold_only_zoo_and_sb3_keys_in_the_env_entry(algo):
+    table = yaml.safe_load((HYPERPARAMS / f"{algo}.yml").read_text())
+    assert set(table) == {ENV, PROJECT_SECTION}
+    assert not set(table[ENV]) & set(PROJECT_ONLY_KEYS)
+    assert load_hyperparams(algo)["n_timesteps"] >= 1
+
+
+def test_a_hostile_config_runs_nothing_and_a_rejected_one_leaves_no_folder(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cfg = tmp_path / "evil.yml"
+    cfg.write_text("!!python/object/apply:os.system ['touch MARKER']\n")
+    out = tmp_path / "run"
+    assert main(["--out", str(out), "--config", str(cfg), "--no-progress"]) == 2
+    assert "is not valid YAML" in capsys.readouterr().err
+    assert not (tmp_path / "MARKER").exists() and not out.exists()
+    cfg.write_text(yaml.safe_dump({"per_joint": "false"}))
+    assert main(["--out", str(out), "--config", str(cfg), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "per_joint" in err and not out.exists()
+
+
+@pytest.mark.slow
+def test_the_shipped_sac_file_runs_unmodified_with_rl_zoo3(tmp_path):
+    """rl_zoo3 trains on it as is (project keys in their own section, 10 s episodes)."""
+    pytest.importorskip("rl_zoo3")
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "sac", "--env", ENV, "--gym-packages", "astsmc_gym"]
+    cmd += ["--conf-file", str(HYPERPARAMS / "sac.yml"), "-n", "640", "--log-folder", "logs", "--seed", "0"]
+    cmd += ["--eval-freq", "-1", "--num-threads", "1"]
+    done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    run = tmp_path / "logs" / "sac" / f"{ENV}_1"
+    assert (run / f"{ENV}.zip").is_file()
+    saved = (run / ENV / "config.yml").read_text()
+    assert "decision_period: 5" in saved and "warmup_std" not in saved
+    # the residual's settings reached the env: its episodes are 2000 decisions of 5 ms (10 s)
+    monitor = sorted(Path(run).glob("*.monitor.csv"))
+    assert monitor

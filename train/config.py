@@ -1,0 +1,168 @@
+"""The training configuration's schema: every key of ``train/hyperparams/ALGO.yml`` and of a
+``--config`` file, typed strictly (pydantic v2, :mod:`astsmc_gym.schema`'s conventions: a
+string is not a bool or a number, a bool is not a number, unknown keys are refused with the
+valid ones listed), checked in full before a run's folder is created.
+
+Keys are of three kinds:
+
+* rl-baselines3-zoo's own: ``n_timesteps``, ``n_envs``, ``policy``;
+* stable-baselines3's constructor arguments (``learning_rate``, ``buffer_size``, ...), typed
+  here for the ones this project's files use; a key that is not an argument of the chosen
+  algorithm is refused;
+* this project's (:data:`PROJECT_KEYS`): ``env_kwargs`` (the residual env's settings, see
+  :mod:`astsmc_gym.residual_env`), ``warmup_std``, ``initial_std``, ``eval_freq``,
+  ``eval_episodes``, ``checkpoint_freq``, ``noise_type``, ``noise_std``, ``per_joint``,
+  ``joint_weights``.
+
+Limits: ``n_timesteps`` <= 1e9 agent steps, ``n_envs`` <= :data:`MAX_TRAIN_ENVS`,
+``buffer_size`` <= :data:`MAX_BUFFER_SIZE` transitions (a 33-entry observation buffer of 1e7
+transitions is about 3 GB), ``eval_episodes`` <= 100 (the validation suite's size).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import Field
+
+from astsmc_gym.schema import Number, StrictModel, check
+
+__all__ = [
+    "MAX_BUFFER_SIZE",
+    "MAX_TRAIN_ENVS",
+    "PROJECT_KEYS",
+    "PROJECT_ONLY_KEYS",
+    "ResidualEnvKwargs",
+    "TrainConfig",
+    "check_config",
+]
+
+MAX_TRAIN_ENVS = 1024  #: sub-envs of one training run
+MAX_BUFFER_SIZE = 10_000_000  #: transitions of an off-policy replay buffer
+#: keys of this project beside the zoo's and SB3's (the zoo would pass them to the algorithm)
+PROJECT_KEYS = (
+    "env_kwargs",
+    "warmup_std",
+    "initial_std",
+    "eval_freq",
+    "eval_episodes",
+    "checkpoint_freq",
+    "noise_type",
+    "noise_std",
+    "per_joint",
+    "joint_weights",
+)
+#: this project's keys rl-baselines3-zoo does not know (it handles env_kwargs and the action noise)
+PROJECT_ONLY_KEYS = tuple(k for k in PROJECT_KEYS if k not in ("env_kwargs", "noise_type", "noise_std"))
+#: keys the command line sets, refused in a config file with the flag that sets them
+COMMAND_LINE_KEYS = {"seed": "--seed", "device": "(always the CPU)", "tensorboard_log": "--out", "verbose": "(fixed)"}
+
+PositiveInt = Annotated[int, Field(ge=1)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+#: rl-baselines3-zoo's linear schedule, "lin_X": from X at the start to 0 at the end
+Schedule = Positive | Annotated[str, Field(pattern=r"^lin_([0-9]*\.?[0-9]+([eE][-+]?[0-9]+)?)$")]
+
+
+class ResidualEnvKwargs(StrictModel):
+    """``env_kwargs``: the residual env's own arguments (:func:`~astsmc_gym.residual_env.residual_settings`)."""
+
+    decision_period: Annotated[int, Field(ge=1, le=1000)] = 10
+    residual_limit: NonNegative | None = None
+    base: bool = True
+    rate_penalty: NonNegative = 0.0
+    base_kappa: NonNegative | None = None
+    residual_power: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
+    observer: bool = False
+    error_l1_weight: NonNegative = 0.0
+
+
+class NetArch(StrictModel):
+    """``net_arch`` as separate actor and critic layers (``pi`` with ``qf`` or ``vf``)."""
+
+    pi: list[PositiveInt]
+    qf: list[PositiveInt] | None = None
+    vf: list[PositiveInt] | None = None
+
+
+class PolicyKwargs(StrictModel):
+    """``policy_kwargs``: plain values only (the zoo writes Python source here; we never eval)."""
+
+    net_arch: list[Annotated[int, Field(ge=1, le=4096)]] | NetArch | None = None
+    log_std_init: Number | None = None
+    n_critics: Annotated[int, Field(ge=1, le=10)] | None = None
+    share_features_extractor: bool | None = None
+
+
+class TrainConfig(StrictModel):
+    """One run's hyperparameters (module docstring); fields left out keep SB3's defaults."""
+
+    # rl-baselines3-zoo's
+    n_timesteps: Annotated[int, Field(ge=1, le=1_000_000_000)]
+    n_envs: Annotated[int, Field(ge=1, le=MAX_TRAIN_ENVS)] = 1
+    policy: Literal["MlpPolicy"] = "MlpPolicy"
+    # this project's
+    env_kwargs: ResidualEnvKwargs | None = None
+    warmup_std: Positive | None = None
+    initial_std: Positive | None = None
+    eval_freq: PositiveInt
+    eval_episodes: Annotated[int, Field(ge=1, le=100)] = 16
+    checkpoint_freq: PositiveInt
+    noise_type: Literal["normal"] | None = None
+    noise_std: NonNegative | None = None
+    per_joint: bool = False
+    joint_weights: Annotated[list[Positive], Field(min_length=3, max_length=3)] | None = None
+    # stable-baselines3's (SAC, TD3, PPO)
+    learning_rate: Schedule | None = None
+    buffer_size: Annotated[int, Field(ge=1, le=MAX_BUFFER_SIZE)] | None = None
+    batch_size: PositiveInt | None = None
+    learning_starts: Annotated[int, Field(ge=0)] | None = None
+    train_freq: PositiveInt | None = None
+    gradient_steps: Annotated[int, Field(ge=-1)] | None = None
+    gamma: Fraction | None = None
+    tau: Fraction | None = None
+    ent_coef: NonNegative | Annotated[str, Field(pattern=r"^auto(_[0-9]*\.?[0-9]+)?$")] | None = None
+    target_entropy: Number | Literal["auto"] | None = None
+    target_update_interval: PositiveInt | None = None
+    use_sde: bool | None = None
+    sde_sample_freq: Annotated[int, Field(ge=-1)] | None = None
+    policy_kwargs: PolicyKwargs | None = None
+    n_steps: PositiveInt | None = None
+    n_epochs: PositiveInt | None = None
+    gae_lambda: Fraction | None = None
+    clip_range: Schedule | None = None
+    vf_coef: NonNegative | None = None
+    max_grad_norm: Positive | None = None
+    normalize_advantage: bool | None = None
+    target_kl: Positive | None = None
+    policy_delay: PositiveInt | None = None
+    target_policy_noise: NonNegative | None = None
+    target_noise_clip: NonNegative | None = None
+    stats_window_size: PositiveInt | None = None
+
+
+def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], where: str) -> dict[str, Any]:
+    """``params`` checked by :class:`TrainConfig` and against ``algo``'s constructor
+    arguments ``sb3_arguments``; returns them as plain values (keys left out stay out).
+
+    Raises:
+        ValueError: one line naming the key, what was expected and the value.
+    """
+    for key, flag in COMMAND_LINE_KEYS.items():
+        if key in params:
+            raise ValueError(f"{where}: {key!r} is set by astsmc-train {flag}, not in a config file")
+    ours = {"n_timesteps", "n_envs", "policy", *PROJECT_KEYS}
+    foreign = sorted(k for k in map(str, params) if k not in ours and k not in sb3_arguments)
+    if foreign:
+        valid = sorted(ours | set(sb3_arguments))
+        raise ValueError(f"{where}: unknown key(s) {foreign} for {algo.upper()}; valid keys are {valid}")
+    unchecked = sorted(k for k in map(str, params) if k not in TrainConfig.model_fields)
+    if unchecked:  # an SB3 argument this schema does not type: refuse rather than pass it unchecked
+        raise ValueError(f"{where}: key(s) {unchecked} are arguments of {algo.upper()} that astsmc-train does not set")
+    config = check(TrainConfig, params, where)
+    if config.joint_weights is not None and not config.per_joint:
+        raise ValueError(f"{where}: joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
+    if config.noise_type is not None and config.noise_std is None:
+        raise ValueError(f"{where}: noise_type: 'normal' needs noise_std, the std of the action noise")
+    return config.model_dump(exclude_unset=True)
