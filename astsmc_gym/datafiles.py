@@ -16,8 +16,9 @@ from astsmc_gym.schema import MAX_FILE_BYTES
 __all__ = ["parse_yaml", "read_data_file"]
 
 
-def read_data_file(path: str | Path, kind: str) -> Any:
-    """The parsed content of a ``.json`` file, or of a YAML file (any other suffix).
+def read_data_file(path: str | Path, kind: str, *, ordered_pairs: bool = False) -> Any:
+    """The parsed content of a ``.json`` file, or of a YAML file (any other suffix; see
+    :func:`parse_yaml` for ``ordered_pairs``).
 
     Raises:
         ValueError: naming the ``kind`` of file and its path, when it cannot be read or parsed,
@@ -41,17 +42,41 @@ def read_data_file(path: str | Path, kind: str) -> Any:
             return json.loads(text)
         except (json.JSONDecodeError, RecursionError) as e:
             raise ValueError(f"{where} is not valid JSON: {e}") from None
-    return parse_yaml(text, where)
+    return parse_yaml(text, where, ordered_pairs=ordered_pairs)
 
 
-def parse_yaml(text: str, where: str) -> Any:
-    """``yaml.safe_load(text)``, refusing aliases; errors name ``where`` in one line."""
+#: the one Python tag :func:`parse_yaml` reads with ``ordered_pairs``: rl_zoo3 saves a run's
+#: config.yml as an OrderedDict of [key, value] pairs; it is built as a plain dict, nothing is called
+_ORDERED_DICT_TAG = "tag:yaml.org,2002:python/object/apply:collections.OrderedDict"
+
+
+def parse_yaml(text: str, where: str, *, ordered_pairs: bool = False) -> Any:
+    """``yaml.safe_load(text)``, refusing aliases; errors name ``where`` in one line.
+
+    With ``ordered_pairs``, rl_zoo3's ``!!python/object/apply:collections.OrderedDict`` (a
+    list of [key, value] pairs) reads as a dict; every other Python tag is still refused.
+    """
     import yaml
 
+    loader: Any = yaml.SafeLoader
+    if ordered_pairs:
+
+        class _PairsLoader(yaml.SafeLoader):
+            pass
+
+        def pairs(load: yaml.SafeLoader, node: yaml.Node) -> dict[Any, Any]:
+            args = load.construct_sequence(node, deep=True)  # apply's arguments: ([pairs],)
+            items = args[0] if len(args) == 1 and isinstance(args[0], list) else None
+            if items is None or not all(isinstance(i, list) and len(i) == 2 and isinstance(i[0], str) for i in items):
+                raise yaml.constructor.ConstructorError(None, None, "expected [key, value] pairs", node.start_mark)
+            return dict(items)
+
+        _PairsLoader.add_constructor(_ORDERED_DICT_TAG, pairs)
+        loader = _PairsLoader
     try:
-        if "*" in text and any(isinstance(ev, yaml.AliasEvent) for ev in yaml.parse(text, Loader=yaml.SafeLoader)):
+        if "*" in text and any(isinstance(ev, yaml.AliasEvent) for ev in yaml.parse(text, Loader=loader)):
             raise ValueError(f"{where} uses YAML aliases (*name); write the values out")
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=loader)  # a SafeLoader, with at most one data-only constructor
     except yaml.YAMLError as e:
         raise ValueError(f"{where} is not valid YAML: {' '.join(str(e).split())}") from None
     except RecursionError:

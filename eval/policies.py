@@ -39,8 +39,6 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from astsmc_baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy, tuned_pid_gains
 from astsmc_baselines.dob import DOBServo
 from astsmc_baselines.oracle import OracleServo
@@ -284,22 +282,46 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
 
 def _load_member(p: Path) -> tuple[Any, Any, bool]:
     """One trained residual model: (the SB3 model, its residual settings, whether it is a
-    per-joint policy).
+    per-joint policy), its settings from :func:`_model_config`.
     """
-    cfg_path = p.with_name("config.yml")
-    if not cfg_path.is_file():
-        raise ValueError(f"residual model {str(p)!r}: no config.yml beside it (written by astsmc-train)")
-    try:
-        cfg = yaml.safe_load(cfg_path.read_text()) or {}
-    except yaml.YAMLError as e:
-        raise ValueError(f"residual model {str(p)!r}: config.yml is not valid YAML ({e})") from None
-    env = dict(cfg.get("env_kwargs") or {})
+    cfg, where = _model_config(p)
+    env = cfg.get("env_kwargs") or {}
+    if not isinstance(env, dict):
+        raise ValueError(f"{where}: env_kwargs: expected a mapping of the residual env's settings, got {env!r}")
     own = {k: env[k] for k in ResidualSettings._fields if k in env}
     try:
         settings = residual_settings(**own)
     except ValueError as e:
         raise ValueError(f"residual model {str(p)!r}: config.yml's env_kwargs: {e}") from None
-    return load_sb3_policy(p), settings, bool(cfg.get("per_joint", False))
+    per_joint = cfg.get("per_joint", False)
+    if not isinstance(per_joint, bool):
+        raise ValueError(f"{where}: per_joint: expected true or false, got {per_joint!r}")
+    return load_sb3_policy(p), settings, per_joint
+
+
+def _model_config(p: Path) -> tuple[dict[str, Any], str]:
+    """The run config of the residual model ``p`` and where it is: astsmc-train's
+    ``config.yml`` beside the zip, or rl_zoo3's ``ENV_ID/config.yml`` beside ``ENV_ID.zip``
+    in the zoo's log folder (its OrderedDict read as data). Both are read as plain YAML.
+    """
+    from astsmc_gym.datafiles import read_data_file
+
+    beside, zoo = p.with_name("config.yml"), p.with_suffix("") / "config.yml"
+    if beside.is_file():
+        where, cfg = f"residual model {str(p)!r}: config.yml", read_data_file(beside, "config")
+    elif zoo.is_file():
+        where = f"residual model {str(p)!r}: rl_zoo3's {zoo.parent.name}/config.yml"
+        cfg = read_data_file(zoo, "rl_zoo3 config", ordered_pairs=True)
+    else:
+        raise ValueError(
+            f"residual model {str(p)!r}: no config.yml beside it (written by astsmc-train), "
+            f"nor {p.stem}/config.yml (written by rl_zoo3)"
+        )
+    if cfg is None:
+        cfg = {}
+    if not isinstance(cfg, dict):
+        raise ValueError(f"{where}: expected a mapping of hyperparameters, got {type(cfg).__name__}")
+    return cfg, where
 
 
 def _import_from_cwd(name: str) -> Any:

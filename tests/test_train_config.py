@@ -3,11 +3,13 @@ for a rejected config, and the shipped files running unmodified with rl_zoo3."""
 
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 import yaml
 
+from astsmc_eval import leaderboard
+from astsmc_eval.policies import load_residual_agent
+from astsmc_gym.datafiles import read_data_file
 from astsmc_train.cli import ALGOS, HYPERPARAMS, PROJECT_SECTION, load_hyperparams, main
 from astsmc_train.config import PROJECT_ONLY_KEYS
 
@@ -97,6 +99,31 @@ def test_the_shipped_sac_file_runs_unmodified_with_rl_zoo3(tmp_path):
     assert (run / f"{ENV}.zip").is_file()
     saved = (run / ENV / "config.yml").read_text()
     assert "decision_period: 5" in saved and "warmup_std" not in saved
-    # the residual's settings reached the env: its episodes are 2000 decisions of 5 ms (10 s)
-    monitor = sorted(Path(run).glob("*.monitor.csv"))
-    assert monitor
+    # and the zoo's model scores on the leaderboard as a residual, with the file's settings
+    policy = load_residual_agent(run / f"{ENV}.zip")
+    assert policy.period == 5 and policy.limit_v == 10.0
+    suite = tmp_path / "s.yaml"
+    suite.write_text("name: s\nscenario: paper-nominal\noverrides: {duration: 0.2}\nseeds: [1000000]\n")
+    argv = ["--policies", f"residual:{run / f'{ENV}.zip'}", "--suite", str(suite), "--out", str(tmp_path / "b")]
+    assert leaderboard.main([*argv, "--no-progress"]) == 0
+    assert "ThreeDofArmResidual-v0" in (tmp_path / "b" / "leaderboard.md").read_text()
+
+
+def test_a_zoo_config_is_read_as_data_and_other_python_tags_are_refused(tmp_path, monkeypatch):
+    """rl_zoo3 saves config.yml as an OrderedDict; it reads as pairs, and nothing else is built."""
+    monkeypatch.chdir(tmp_path)
+    good = "!!python/object/apply:collections.OrderedDict\n- - - env_kwargs\n    - {decision_period: 5}\n"
+    path = tmp_path / "config.yml"
+    path.write_text(good)
+    assert read_data_file(path, "config", ordered_pairs=True) == {"env_kwargs": {"decision_period": 5}}
+    with pytest.raises(ValueError, match="is not valid YAML"):
+        read_data_file(path, "config")  # only where a zoo config is expected
+    for evil in (
+        "!!python/object/apply:os.system ['touch MARKER']\n",
+        "!!python/object/apply:collections.OrderedDict\n- !!python/object/apply:os.system ['touch MARKER']\n",
+        "!!python/object/apply:collections.OrderedDict\n- [[a, 1, 2]]\n",
+    ):
+        path.write_text(evil)
+        with pytest.raises(ValueError, match="is not valid YAML"):
+            read_data_file(path, "config", ordered_pairs=True)
+    assert not (tmp_path / "MARKER").exists()
