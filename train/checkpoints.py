@@ -312,7 +312,10 @@ def _load_buffer(model: Any, path: Path, where: str) -> None:
         rows = size if full else pos
         loaded = {}
         for name, current in fresh.items():
-            a = npz[name]  # allow_pickle=False: an object array raises here
+            try:
+                a = npz[name]  # allow_pickle=False: an object array raises here
+            except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+                raise ValueError(f"{where}: {name}: {e}") from None
             shape = (rows, *current.shape[1:])
             if a.dtype != current.dtype or a.shape != shape:
                 raise ValueError(f"{where}: {name}: expected {current.dtype} of shape {shape}, got {a.dtype} {a.shape}")
