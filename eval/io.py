@@ -349,9 +349,14 @@ def write_folder_atomic(path: str | Path, writer: Callable[[Path], None]) -> Pat
 
     Returns:
         ``path``.
+
+    Raises:
+        ValueError: when ``path`` is a file.
     """
     given = Path(path)
     target = Path(os.path.realpath(given)) if given.is_symlink() else given.absolute()
+    if os.path.lexists(target) and not target.is_dir():
+        raise ValueError(f"{str(given)!r} is a file; expected a folder to replace")
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
     try:

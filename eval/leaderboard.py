@@ -49,6 +49,7 @@ import math
 import os
 import re
 import shlex
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -111,8 +112,8 @@ GAP_FROM, GAP_TO = "astsmc", "oracle"
 OVER_BUDGET = "over budget"  #: the mark of a row over its suite's TV(u) budget
 #: the files of ``--out`` (leaderboard.png only with matplotlib); the folder may hold nothing else
 OUTPUT_FILES = ("leaderboard.md", "leaderboard.json", "leaderboard.csv", "episodes.csv", "leaderboard.png")
-#: signals ``main`` returns 128 + N for (SIGTERM), as a shell reports a process the signal ended
-EXIT_TERMINATED = 128 + 15
+#: the status of a run ended by SIGTERM (128 + 15, as a shell reports it); Ctrl-C gives 130
+EXIT_TERMINATED = 128 + signal.SIGTERM
 
 
 class _Auto(enum.Enum):

@@ -154,6 +154,13 @@ def test_a_full_disk_is_one_line_naming_the_file_and_that_the_old_set_is_unchang
     assert msg == f"No space left on device writing {meant!r}; {whole!r} is unchanged"
 
 
+def test_a_file_in_the_place_of_the_folder_is_refused_and_kept(tmp_path):
+    (tmp_path / "out").write_text("a file")
+    with pytest.raises(ValueError, match="is a file; expected a folder to replace"):
+        write_folder_atomic(tmp_path / "out", lambda d: (d / "x").write_text("1"))
+    assert snapshot(tmp_path) == {"out": b"a file"}
+
+
 def test_a_symlinked_out_replaces_the_folder_it_points_to(tmp_path):
     real = tmp_path / "real"
     old_set(real)
