@@ -155,13 +155,13 @@ def test_bad_schedule_and_bad_env_kwargs_in_a_models_config(tmp_path, smoke, cap
 
     bad = write_config(tmp_path / "bad.yml", learning_rate="exp_0.1")
     assert main(["--out", str(tmp_path / "b"), "--config", str(bad), "--no-progress"]) == 2
-    assert "learning_rate: expected a number or 'lin_X'" in capsys.readouterr().err
+    err = capsys.readouterr().err  # the schema (astsmc_train.config) names the key and the value
+    assert "learning_rate" in err and "'exp_0.1'" in err and err.count("\n") == 1
     assert not (tmp_path / "b").exists()  # refused before the run's folder was written
     many = write_config(tmp_path / "many.yml", eval_episodes=10_000)
     assert main(["--out", str(tmp_path / "c"), "--config", str(many), "--no-progress"]) == 2
-    assert "eval_episodes: episodes: suite 'randomized-validation' has 100 episodes, asked for 10000" in (
-        capsys.readouterr().err
-    )
+    err = capsys.readouterr().err  # the validation suite has 100 episodes
+    assert "eval_episodes" in err and "100" in err and "10000" in err and not (tmp_path / "c").exists()
     model = tmp_path / "m"
     model.mkdir()
     shutil.copy(smoke / "best_model.zip", model / "best_model.zip")

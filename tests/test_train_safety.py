@@ -495,7 +495,7 @@ def test_resume_after_a_kill_drops_later_points_and_restores_the_best_model(kill
         "model_300_steps.zip",
         "model_replay_buffer_300_steps.npz",
     ]
-    assert "dropped 3 validation point(s) after 200 steps" in capsys.readouterr().err
+    assert "dropped 3 validation point(s) made after the checkpoint at 200 steps" in capsys.readouterr().err
     # and through the command line, to the end of the budget
     assert cli("--out", str(killed), "--resume") == 0
     err = capsys.readouterr().err
@@ -643,3 +643,18 @@ def test_checkpoint_layout_of_a_run(base_run):
         arrays = buffer_arrays(folder / f"model_replay_buffer_{steps}_steps.npz")
         assert arrays["observations"].shape[0] == int(arrays["pos"]) and not arrays["full"]
     assert not list(folder.glob("*.pkl"))
+
+
+@pytest.mark.slow
+def test_resume_on_a_finished_ensemble_changes_nothing(tmp_path, capsys):
+    out = tmp_path / "ens"
+    cfg = write_config(tmp_path / "e.yml", eval_freq=1000, checkpoint_freq=1000)
+    assert cli("--seeds", "0", "1", "--jobs", "2", "--timesteps", "60", "--out", str(out), "--config", str(cfg)) == 0
+    assert (out / "ensemble.yml").is_file() and (out / ".lock").is_file() and (out / "seed_1" / ".lock").is_file()
+    capsys.readouterr()
+    before = snapshot(out)
+    assert cli("--out", str(out), "--resume") == 0
+    assert capsys.readouterr().out.strip() == (
+        f"--resume: the ensemble in {str(out)!r} has finished (ensemble.yml); nothing to do"
+    )
+    assert snapshot(out) == before

@@ -407,7 +407,7 @@ def rewind(out: Path, ckpt: Checkpoint, state: dict[str, Any]) -> None:
         (out / "best_model.zip").unlink(missing_ok=True)
     write_json_atomic(out / "validation.json", state)
     if dropped > 0:
-        print(f"dropped {dropped} validation point(s) after {ckpt.steps} steps", file=sys.stderr)
+        print(f"dropped {dropped} validation point(s) made after the checkpoint at {ckpt.steps} steps", file=sys.stderr)
     _discard_after(ckpt.folder, ckpt.steps)
 
 
