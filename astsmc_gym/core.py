@@ -49,7 +49,14 @@ def check_action(action: object, shape: tuple[int, ...]) -> np.ndarray:
         ValueError: naming the bad value when the shape is wrong or an entry is NaN or infinite.
 
     """
-    a = np.asarray(action)
+    try:
+        a = np.asarray(action)
+    except (TypeError, ValueError):  # ragged nested lists
+        raise ValueError(f"action must be an array of volts of shape {shape}, got {action!r}") from None
+    if a.dtype.kind not in "iuf":  # strings, bools and objects are not volts, even when they convert
+        raise ValueError(
+            f"action must be an array of volts of shape {shape} (numbers), got dtype {a.dtype}: {action!r}"
+        )
     if a.dtype != np.float32 and a.dtype != np.float64:
         try:
             a = a.astype(np.float64)

@@ -212,3 +212,15 @@ def test_scenario_files_are_read_through_the_same_layer(tmp_path):
     path.write_text("base: paper-nominal\nb: '-16'\n")
     with pytest.raises(ValueError, match=r"^b: expected a number, a list of 3 numbers"):
         load_scenario(path)
+
+
+@pytest.mark.parametrize("env_id", [astsmc_gym.ENV_ID, astsmc_gym.RESIDUAL_ENV_ID])
+@pytest.mark.parametrize(
+    "action",
+    [np.array(["0.0", "0.0", "0.0"]), np.array([True, False, True]), np.array([0.0, None, 0.0], dtype=object)],
+)
+def test_actions_that_are_not_numbers_are_refused_even_when_they_convert(env_id, action):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be an array of volts of shape"):
+        env.step(action)
