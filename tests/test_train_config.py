@@ -1,17 +1,23 @@
 """Training configs: one strict schema (astsmc_train.config), rl-baselines3-zoo's layout, no folder
 for a rejected config, and the shipped files running unmodified with rl_zoo3."""
 
+import contextlib
+import io
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from astsmc_eval import leaderboard
 from astsmc_eval.policies import load_residual_agent
 from astsmc_gym.datafiles import read_data_file
 from astsmc_train.cli import ALGOS, HYPERPARAMS, PROJECT_SECTION, load_hyperparams, main
-from astsmc_train.config import PROJECT_ONLY_KEYS
+from astsmc_train.config import PROJECT_ONLY_KEYS, TrainConfig
 
 ENV = "ThreeDofArmResidual-v0"
 
@@ -127,3 +133,46 @@ def test_a_zoo_config_is_read_as_data_and_other_python_tags_are_refused(tmp_path
         with pytest.raises(ValueError, match="is not valid YAML"):
             read_data_file(path, "config", ordered_pairs=True)
     assert not (tmp_path / "MARKER").exists()
+
+
+# --- fuzz: every rejection of a training config or of a command line is one clear line --------
+
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers(-(10**12), 10**12) | st.floats() | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
+    max_leaves=8,
+)
+_keys = st.sampled_from([*TrainConfig.model_fields, "seed", "device", "bogus", "n_steps"])
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(extra=st.dictionaries(_keys, _json, max_size=4), algo=st.sampled_from(ALGOS))
+def test_fuzz_training_configs_are_accepted_or_refused_in_one_line(extra, algo, tmp_path_factory):
+    cfg = tmp_path_factory.mktemp("cfg") / "c.json"
+    cfg.write_text(json.dumps(extra))
+    try:
+        params = load_hyperparams(algo, cfg)
+    except ValueError as e:
+        assert ("\n" not in str(e) and str(cfg) in str(e)) or "eval_episodes" in str(e), str(e)
+    else:
+        assert isinstance(params["n_timesteps"], int) and params["n_timesteps"] >= 1
+        assert isinstance(params.get("per_joint", False), bool)
+
+
+_flags = st.sampled_from(
+    ["--algo", "--timesteps", "--seed", "--seeds", "--jobs", "--threads", "--out", "--config", "--bogus", "-x"]
+)
+_words = st.text(alphabet="-0123456789abcxyz./:", max_size=6)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(argv=st.lists(st.one_of(_flags, _words), max_size=5))
+def test_fuzz_command_lines_of_astsmc_train_fail_in_one_line(argv, tmp_path_factory):
+    """Without a valid --out and budget nothing trains: every outcome is exit 2 with one line."""
+    out = str(tmp_path_factory.mktemp("o") / "file")
+    Path(out).write_text("a file, not a folder")
+    buffer = io.StringIO()
+    with contextlib.redirect_stderr(buffer), contextlib.redirect_stdout(io.StringIO()):
+        status = main([*argv, "--out", out, "--timesteps", "0"])
+    err = buffer.getvalue().strip()
+    assert status == 2 and err and "\n" not in err and "Traceback" not in err, err
