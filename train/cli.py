@@ -34,7 +34,7 @@ from typing import Any
 
 import yaml
 
-from astsmc_eval.cli import Parser, run
+from astsmc_eval.cli import Parser, positive_int, run
 from astsmc_eval.io import check_writable, write_atomic, write_with
 from astsmc_gym import RESIDUAL_ENV_ID
 from astsmc_gym.params import DT
@@ -471,7 +471,7 @@ def parser() -> Parser:
     p.add_argument("--config", help="YAML file of hyperparameters overriding train/hyperparams/ALGO.yml")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--no-base", action="store_true", help="switch ASTSMC off: pure RL with the full voltage range")
-    p.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    p.add_argument("--threads", type=positive_int, default=2, help="torch threads (default 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
