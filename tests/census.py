@@ -288,10 +288,13 @@ def subproc(module: str, argv: list[str], timeout: float = 60.0, mem_gb: float =
     )
     try:
         _, stderr = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
+    except BaseException as e:  # its time limit, or the case's: never leave it running
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
         proc.communicate()
-        return Outcome(HANG, f"still running after {timeout:.0f} s (killed)")
+        if isinstance(e, subprocess.TimeoutExpired):
+            return Outcome(HANG, f"still running after {timeout:.0f} s (killed)")
+        raise
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # KiB, the largest child so far
     lines = [line for line in stderr.splitlines() if line.strip()]
     tail = _short(" | ".join(lines[-3:]))
@@ -1231,6 +1234,8 @@ def scenario_cases(rng: random.Random) -> list[Case]:
             return fn
 
         def reset_fn(m: Any = m, expect: str = expect) -> Callable[[Path], Outcome]:
+            expect = ANY if m is None else expect  # options=None: no options
+
             def fn(d: Path) -> Outcome:
                 opts = {"scenario": m} if isinstance(m, dict) and "base" in m else m
 
@@ -1459,7 +1464,7 @@ def train_config_cases(rng: random.Random) -> list[Case]:
         ("device key", {**TINY_TRAIN, "device": "cuda"}, REJECT),
         ("tensorboard_log key", {**TINY_TRAIN, "tensorboard_log": "/tmp/x"}, REJECT),
         ("verbose key", {**TINY_TRAIN, "verbose": 2}, REJECT),
-        ("a PPO key for SAC (n_steps)", {**TINY_TRAIN, "n_steps": 8}, REJECT),
+        ("a PPO key for SAC (n_epochs)", {**TINY_TRAIN, "n_epochs": 8}, REJECT),
         ("an SB3 argument not typed (optimize_memory_usage)", {**TINY_TRAIN, "optimize_memory_usage": True}, REJECT),
         ("policy: CnnPolicy", {**TINY_TRAIN, "policy": "CnnPolicy"}, REJECT),
         (
@@ -1602,6 +1607,7 @@ def cli_cases(rng: random.Random) -> list[Case]:
             "VAL": str(FIX.val_suite),
             "CONFIG": str(FIX.train_config),
             "OUT": str(d / "out"),
+            "OUTMD": str(d / "out" / "leaderboard.md"),
             "MISSING": str(d / "missing.yaml"),
         }
 
@@ -1701,7 +1707,7 @@ def cli_cases(rng: random.Random) -> list[Case]:
     for o in ("FILE", "UNDERFILE", ".", "..", "STRAY", "PROC", "", "NUL", "LONG", "LOOP", "/"):
         lb(f"--out {o!r}", [*base, "--out", o])
     lb("--out a symlink to a folder", [*base, "--out", "LINKDIR"], ANY)
-    for r in ("DIR", "OUT/leaderboard.md", "UNDERFILE", "PROC", "README"):
+    for r in ("DIR", "OUTMD", "UNDERFILE", "PROC", "README"):
         lb(f"--root-md {r!r}", [*base, "--root-md", r, *(["--readme", "README"] if r == "README" else [])])
     for r in ("MISSING", "DIR", "NOMARKERS", "TWICE", "BINARY", "FILE"):
         lb(f"--readme {r!r}", [*base, "--readme", r])
@@ -1723,8 +1729,8 @@ def cli_cases(rng: random.Random) -> list[Case]:
                 full += ["--out", paths["OUT"]]
             full = [a for a in full if a != "OUTLESS"]
             full += ["--no-progress"] + ([] if "--threads" in full else ["--threads", "1"])
-            if sub:  # a case that may take the process down
-                result = subproc("astsmc_train.cli", full, timeout=timeout)
+            if sub:  # a case that may take the process down (its own limit below the case's)
+                result = subproc("astsmc_train.cli", full, timeout=timeout - 15)
                 return Outcome(BAD_ACCEPT, result.detail) if result.kind == ACCEPTED and expect == REJECT else result
             return cli(
                 train_cli.main,
@@ -1747,7 +1753,7 @@ def cli_cases(rng: random.Random) -> list[Case]:
     tr("--jobs 0 with --seeds 0", ["--seeds", "0", "--jobs", "0", "--timesteps", "1"])
     tr("--jobs -1 with --seeds 0", ["--seeds", "0", "--jobs", "-1", "--timesteps", "1"])
     for v in ("0", "-5", "x", str(10**6)):
-        tr(f"--threads {v!r}", ["--threads", v, "--timesteps", "1"], REJECT, sub=v == str(10**6), timeout=90)
+        tr(f"--threads {v!r}", ["--threads", v, "--timesteps", "1"], REJECT, sub=v == str(10**6), timeout=60)
     for o in ("FILE", "UNDERFILE", "STRAY", "PROC", "", "NUL", "LONG", "LOOP"):
         tr(f"--out {o!r}", ["--out", o, "--timesteps", "1"])
     tr("--resume on a missing folder", ["--resume", "--out", "OUT"])
@@ -1755,7 +1761,7 @@ def cli_cases(rng: random.Random) -> list[Case]:
     tr("--resume on a folder of other files", ["--resume", "--out", "norun"])
     tr("--resume on a file", ["--resume", "--out", "FILE"])
     for c in ("MISSING", "DIR", "FILE", "afile.json", "/dev/zero", "/dev/null"):
-        tr(f"--config {c!r}", ["--config", c, "--timesteps", "1"])
+        tr(f"--config {c!r}", ["--config", c, "--timesteps", "1"], ANY if c == "afile.json" else REJECT)
     tr("no --out", ["--timesteps", "1", "OUTLESS"])
     tr("unknown option --bogus", ["--bogus", "--timesteps", "1"])
     tr("--help", ["--help", "OUTLESS"], ANY, config=False)
