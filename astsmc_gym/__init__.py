@@ -49,6 +49,10 @@ if ENV_ID not in registry:
         entry_point="astsmc_gym.env:ThreeDofArmEnv",
         vector_entry_point="astsmc_gym.vector_env:ThreeDofArmVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
+        # gymnasium's PassiveEnvChecker marks reset as checked before calling it: after a first
+        # reset that fails (bad options) every later step raises a TypeError inside the checker.
+        # The envs pass gymnasium's full check_env in the tests instead (tests/test_env.py).
+        disable_env_checker=True,
     )
 if RESIDUAL_ENV_ID not in registry:
     register(
@@ -61,4 +65,5 @@ if RESIDUAL_ENV_ID not in registry:
         # (10 s for every preset) whatever the decision period, so gym.make, make_vec and
         # outside tools (SB3, rl_zoo3) get 10 s episodes with 5 ms decisions as with 10 ms ones
         max_episode_steps=None,
+        disable_env_checker=True,  # as above
     )

@@ -161,6 +161,7 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._b = np.zeros(N_JOINTS)
         self._params: dict[str, np.ndarray] = {}  #: the episode's true parameters (privileged)
         self._renderer: Any = None
+        self._ready = False  #: an episode is loaded (a reset succeeded since the last failed one)
 
     def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
         """Action and observation space of one episode (a derived env may change them)."""
@@ -179,6 +180,7 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode; ``options`` may override the scenario for this episode."""
         super().reset(seed=seed)
+        self._ready = False
         scenario = episode_scenario(self.scenario, options)
         episode, noise_seed = draw_episode(scenario, self.np_random, self.dt)
         obs, f = self._batch.load(_ROW0, [episode], [noise_seed], [round(scenario.duration / self.dt)])
@@ -192,10 +194,18 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         info["params"] = {k: v.copy() for k, v in self._params.items()}
         if self.render_mode == "human":
             self.render()
+        self._ready = True
         return obs[0], info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Apply ``action`` [V] for one control period."""
+        """Apply ``action`` [V] for one control period.
+
+        Raises:
+            ValueError: before any reset, or after a reset that failed (bad options), and for
+                an action that is not a finite array of shape ``(3,)``.
+        """
+        if not self._ready:
+            raise ValueError("step: no episode is loaded; call reset() first (the last reset failed or none was made)")
         a = check_action(action, (N_JOINTS,))
         res = self._batch.step(a[None, :])
         failed = bool(res.failed[0])

@@ -224,3 +224,15 @@ def test_actions_that_are_not_numbers_are_refused_even_when_they_convert(env_id,
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action must be an array of volts of shape"):
         env.step(action)
+
+
+@pytest.mark.parametrize("env_id", [astsmc_gym.ENV_ID, astsmc_gym.RESIDUAL_ENV_ID])
+def test_a_failed_reset_is_one_line_and_the_env_recovers(env_id):
+    env = gym.make(env_id)
+    with pytest.raises(ValueError, match=r"^b: expected a number"):
+        env.reset(options={"b": "x"})
+    with pytest.raises(ValueError, match="call reset"):
+        env.step(np.zeros(3, dtype=np.float32))
+    env.reset(seed=0)
+    obs2, reward, *_ = env.step(np.zeros(3, dtype=np.float32))
+    assert np.all(np.isfinite(obs2)) and np.isfinite(reward)
