@@ -95,11 +95,11 @@ class ReferenceSpec:
             )
         for name in ("target", "offset"):
             getattr(self, name).check(f"reference.{name} [deg]", min_value=-ENVELOPE_DEG, max_value=ENVELOPE_DEG)
-        self.amplitude.check("reference.amplitude [deg]", min_value=0.0)
+        self.amplitude.check("reference.amplitude [deg]", min_value=0.0, max_value=ENVELOPE_DEG)
         c = self.components
         if isinstance(c, bool) or not isinstance(c, int | np.integer) or not 1 <= c <= MAX_COMPONENTS:
             raise ValueError(f"reference.components: expected an integer in [1, {MAX_COMPONENTS}], got {c!r}")
-        self.frequency.check("reference.frequency [Hz]", min_value=0.0)
+        self.frequency.check("reference.frequency [Hz]", min_value=0.0, max_value=1e3)
 
     @classmethod
     def from_data(
@@ -149,6 +149,11 @@ class ReferenceSpec:
                 amplitude=np.stack([a for a, _, _ in parts], axis=1),
                 omega=np.stack([w for _, w, _ in parts], axis=1),
                 phase=np.stack([ph for _, _, ph in parts], axis=1),
+            )
+        if self.kind == "min-jerk" and self.move_time < dt:
+            raise ValueError(
+                f"reference.move_time: {self.move_time} s is shorter than one control period ({dt} s); "
+                "use kind 'steps' for a jump"
             )
         shortest = max(round(float(self.hold.low.min()) / dt), 1)  # periods, as holds are rounded
         count = math.ceil(round(duration / dt) / shortest) + 1

@@ -119,6 +119,8 @@ def suite_from_data(data: Mapping[str, Any], where: str = "suite") -> Suite:
     if not isinstance(data, Mapping):
         raise ValueError(f"{where}: expected a mapping with keys {list(_KEYS)}, got {type(data).__name__}")
     spec = check(SuiteData, data, where)
+    if spec.overrides and "base" in spec.overrides:
+        raise ValueError(f"{where}: overrides: 'base' would replace the scenario; name it in 'scenario' instead")
     try:
         scenario = resolve_scenario(spec.scenario)
         if spec.overrides:

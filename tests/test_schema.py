@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import resource
 import subprocess
 import sys
@@ -236,3 +237,29 @@ def test_a_failed_reset_is_one_line_and_the_env_recovers(env_id):
     env.reset(seed=0)
     obs2, reward, *_ = env.step(np.zeros(3, dtype=np.float32))
     assert np.all(np.isfinite(obs2)) and np.isfinite(reward)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"a": 1e308, "b": -1e308}, "a [deg/s^2/V]: every value must be < 1000000.0"),
+        ({"b": -1e308}, "b [1/s]: every value must be > -100000.0"),
+        ({"rho": 1e308}, "rho: every value must be < 100.0"),
+        ({"friction": 1e308}, "friction [deg/s^2]: every value must be <= 10000000.0"),
+        ({"vibration_freq": 1e308}, "vibration_freq [Hz]: every value must be <= 10000.0"),
+        ({"reference": {"kind": "sine", "amplitude": 1e308}}, "reference.amplitude [deg]: every value must be <="),
+        ({"reference": {"kind": "sines", "frequency": 1e300}}, "reference.frequency [Hz]: every value must be <="),
+    ],
+)
+def test_values_that_would_overflow_the_plant_are_refused(data, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        Scenario.from_data({"base": "paper-nominal", **data})
+
+
+def test_a_move_shorter_than_a_period_is_refused_at_reset_and_base_is_not_an_override():
+    scenario = {"base": "paper-nominal", "reference": {"kind": "min-jerk", "hold": 1.0, "move_time": 1e-300}}
+    env = gym.make(astsmc_gym.ENV_ID, scenario=scenario)
+    with pytest.raises(ValueError, match=r"move_time: 1e-300 s is shorter than one control period \(0.001 s\)"):
+        env.reset(seed=0)
+    with pytest.raises(ValueError, match="overrides: 'base' would replace the scenario"):
+        suite_from_data({**GOOD_SUITE, "overrides": {"base": "ood"}})
