@@ -30,6 +30,7 @@ reproduces ASTSMC exactly.
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -73,6 +74,21 @@ class ResidualSettings(NamedTuple):
         return OBSERVER_OBS_SIZE if self.observer else RESIDUAL_OBS_SIZE
 
 
+#: upper ends of the residual's settings: far beyond any useful value, and low enough that the
+#: arithmetic stays finite (a base_kappa of 1e308 made the command infinite)
+_MAX_SETTING = {"residual_limit": 1e3, "rate_penalty": 1e6, "error_l1_weight": 1e6, "base_kappa": 1e3}
+
+
+def _is_real(v: Any) -> bool:
+    """Whether ``v`` is a finite real number (not a bool; an int of any size)."""
+    if isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.integer | np.floating):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:  # an int beyond float's range
+        return False
+
+
 def residual_settings(
     decision_period: Any = DECISION_PERIOD,
     residual_limit: Any = None,
@@ -99,10 +115,10 @@ def residual_settings(
     if base_kappa is not None:
         checked.append(("base_kappa", base_kappa))
     for name, v in checked:
-        if not (isinstance(v, int | float | np.integer | np.floating) and np.isfinite(v) and v >= 0):
-            raise ValueError(f"{name}: expected a non-negative number, got {v!r}")
-    if not (isinstance(residual_power, int | float | np.integer | np.floating) and 1 <= residual_power < np.inf):
-        raise ValueError(f"residual_power: expected a number >= 1 (1: linear), got {residual_power!r}")
+        if not (_is_real(v) and 0 <= float(v) <= _MAX_SETTING[name]):
+            raise ValueError(f"{name}: expected a number in [0, {_MAX_SETTING[name]:g}], got {v!r}")
+    if not (_is_real(residual_power) and 1 <= float(residual_power) <= 10):
+        raise ValueError(f"residual_power: expected a number in [1, 10] (1: linear), got {residual_power!r}")
     kappa = None if base_kappa is None else float(base_kappa)
     return ResidualSettings(
         int(decision_period),

@@ -36,18 +36,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import Field
 
 from astsmc_eval.io import write_atomic
+from astsmc_gym.datafiles import read_data_file
+from astsmc_gym.schema import StrictModel, check
 
 __all__ = ["MANIFEST", "MeanAgent", "StackedActors", "manifest_path", "read_manifest", "write_manifest"]
 
 #: the manifest's file name in an ensemble's folder
 MANIFEST = "ensemble.yml"
-_COMBINE = ("mean",)
-_KEYS = ("combine", "command", "members", "seeds")
 
 
 class StackedActors:
@@ -161,36 +162,31 @@ def manifest_path(path: str | Path) -> Path | None:
     return None
 
 
+class ManifestData(StrictModel):
+    """An ensemble manifest as written (strict types, no unknown keys)."""
+
+    members: Annotated[list[Annotated[str, Field(min_length=1, max_length=4096)]], Field(min_length=1, max_length=64)]
+    combine: Literal["mean"] = "mean"
+    seeds: Annotated[list[Annotated[int, Field(ge=0)]], Field(max_length=64)] | None = None
+    command: Annotated[str, Field(max_length=10_000)] | None = None
+
+
 def read_manifest(path: str | Path) -> list[Path]:
-    """The members' model files named by the manifest at ``path``, as absolute paths.
+    """The members' model files named by the manifest at ``path``, as absolute paths
+    (relative member paths count from the manifest's folder).
 
     Raises:
-        ValueError: one line naming the manifest, when it is missing, not valid YAML, has an
-            unknown key or combination rule, lists no member, or names a file that is missing.
+        ValueError: one line naming the manifest, when it is missing, too large, not valid
+            YAML, fails :class:`ManifestData` (unknown key, combination rule, member list,
+            seeds), or names a file that is missing.
     """
-    import yaml
-
     p = Path(path)
     where = f"ensemble {str(p)!r}"
     if not p.is_file():
         raise ValueError(f"{where}: no such file")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as e:
-        raise ValueError(f"{where}: not valid YAML ({e})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{where}: expected a mapping with 'members', got {type(data).__name__}")
-    unknown = sorted(set(data) - set(_KEYS))
-    if unknown:
-        raise ValueError(f"{where}: unknown keys {unknown}; valid keys are {list(_KEYS)}")
-    combine = data.get("combine", "mean")
-    if combine not in _COMBINE:
-        raise ValueError(f"{where}: combine: expected one of {list(_COMBINE)}, got {combine!r}")
-    members = data.get("members")
-    if not isinstance(members, list) or not members or not all(isinstance(m, str) and m for m in members):
-        raise ValueError(f"{where}: members: expected a non-empty list of model paths, got {members!r}")
-    files = [(p.parent / m).resolve() for m in members]
-    missing = [m for m, f in zip(members, files, strict=True) if not f.is_file()]
+    spec = check(ManifestData, read_data_file(p, "ensemble"), where)
+    files = [(p.parent / m).resolve() for m in spec.members]
+    missing = [m for m, f in zip(spec.members, files, strict=True) if not f.is_file()]
     if missing:
         raise ValueError(f"{where}: member model files missing: {missing}")
     return files

@@ -214,8 +214,14 @@ def _load(p: Path, algo: str | None, where: str) -> Any:
             data = json.loads(z.read("data").decode())
     except (zipfile.BadZipFile, OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ValueError(f"{where}: corrupt ({e})") from None
+    except RecursionError:
+        raise ValueError(f"{where}: corrupt (its 'data' JSON is nested too deeply)") from None
+    if not isinstance(data, dict):
+        kind = type(data).__name__
+        raise ValueError(f"{where}: not a stable-baselines3 model ('data' is a JSON {kind}, not an object)")
     if algo is None:
-        module = str(data.get("policy_class", {}).get("__module__", ""))
+        policy_class = data.get("policy_class")
+        module = str(policy_class.get("__module__", "")) if isinstance(policy_class, dict) else ""
         algo = next((a for a in ALGORITHMS if f".{a}." in module), None)
         if algo is None and module.endswith("common.policies"):  # actor-critic: PPO or A2C
             algo = "ppo" if "clip_range" in data else "a2c"

@@ -288,6 +288,11 @@ def _load_member(p: Path) -> tuple[Any, Any, bool]:
     env = cfg.get("env_kwargs") or {}
     if not isinstance(env, dict):
         raise ValueError(f"{where}: env_kwargs: expected a mapping of the residual env's settings, got {env!r}")
+    unknown = sorted(str(k) for k in env if k not in ResidualSettings._fields)
+    if unknown:
+        raise ValueError(
+            f"{where}: env_kwargs: unknown key(s) {unknown}; valid keys are {list(ResidualSettings._fields)}"
+        )
     own = {k: env[k] for k in ResidualSettings._fields if k in env}
     try:
         settings = residual_settings(**own)
@@ -361,8 +366,16 @@ def make_policy(spec: str, dt: float = DT, suite: str | None = None) -> Any:
         except (ImportError, AttributeError) as e:
             raise ValueError(f"policy {spec!r}: cannot import it ({e})") from None
         if inspect.isclass(obj) or (callable(obj) and not hasattr(obj, "predict")):
-            kwargs = {"dt": dt} if "dt" in inspect.signature(obj).parameters else {}
-            obj = obj(**kwargs)
+            try:
+                takes_dt = "dt" in inspect.signature(obj).parameters
+            except (TypeError, ValueError):  # a builtin without a signature
+                takes_dt = False
+            try:
+                obj = obj(**({"dt": dt} if takes_dt else {}))
+            except Exception as e:  # the user's factory: its failure is one line naming it
+                raise ValueError(
+                    f"policy {spec!r}: calling it to build the policy failed ({type(e).__name__}: {e})"
+                ) from None
         if not callable(getattr(obj, "predict", None)):
             raise ValueError(f"policy {spec!r}: {type(obj).__name__} has no predict(observation, state, episode_start)")
         return obj

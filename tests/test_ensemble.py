@@ -164,14 +164,18 @@ def test_bad_manifests_are_refused_by_name(ensemble, tmp_path):
         read_manifest(tmp_path / "nothing.yml")
     with pytest.raises(ValueError, match="not valid YAML"):
         read_manifest(manifest("members: [a\n"))
-    with pytest.raises(ValueError, match=r"unknown keys \['member'\]"):
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['member'\]"):
         read_manifest(manifest(f"member: [{member}]\n"))
-    with pytest.raises(ValueError, match="members: expected a non-empty list"):
+    with pytest.raises(ValueError, match="members: list should have at least 1 item"):
         read_manifest(manifest("members: []\n"))
-    with pytest.raises(ValueError, match="combine: expected one of"):
+    with pytest.raises(ValueError, match="combine: input should be 'mean'"):
         read_manifest(manifest(f"combine: median\nmembers: [{member}]\n"))
     with pytest.raises(ValueError, match=r"member model files missing: \['gone.zip'\]"):
         read_manifest(manifest(f"members: [{member}, gone.zip]\n"))
+    with pytest.raises(ValueError, match=r"seeds\[0\]: input should be a valid integer"):
+        read_manifest(manifest(f"members: [{member}]\nseeds: ['3']\n"))
+    with pytest.raises(ValueError, match="not valid YAML: nested too deeply"):
+        read_manifest(manifest("[" * 100_000))
 
 
 @pytest.mark.slow

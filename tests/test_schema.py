@@ -263,3 +263,47 @@ def test_a_move_shorter_than_a_period_is_refused_at_reset_and_base_is_not_an_ove
         env.reset(seed=0)
     with pytest.raises(ValueError, match="overrides: 'base' would replace the scenario"):
         suite_from_data({**GOOD_SUITE, "overrides": {"base": "ood"}})
+
+
+def test_eval_side_inputs_found_by_the_census_are_one_line(tmp_path):
+    """Each of these escaped as a traceback (or was accepted) before the census."""
+    import zipfile
+
+    pytest.importorskip("stable_baselines3")
+
+    from astsmc_eval.models import load_sb3_policy
+    from astsmc_eval.policies import make_policy
+    from astsmc_gym.residual_env import residual_settings
+
+    for spec in ("json:loads", "os.path:join"):
+        with pytest.raises(ValueError, match="calling it to build the policy failed"):
+            make_policy(spec)
+    for data in ("[]", "null", '{"policy_class": "x"}', "[" * 100_000 + "]" * 100_000):
+        path = tmp_path / "m.zip"
+        with zipfile.ZipFile(path, "w") as z:
+            z.writestr("data", data)
+            z.writestr("policy.pth", b"")
+        with pytest.raises(ValueError) as info:
+            load_sb3_policy(path)
+        assert "\n" not in str(info.value) and "m.zip" in str(info.value)
+    for kwargs in ({"residual_limit": 10**30}, {"base_kappa": 1e308}, {"base_kappa": False}):
+        with pytest.raises(ValueError, match=next(iter(kwargs))):
+            residual_settings(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        [],
+        ["residual-probe", "--limit", "-1"],
+        ["residual-probe", "--off", "nan"],
+        ["residual-probe", "--lead", "inf"],
+        ["training-figures", "run", "--seed", "-1"],
+    ],
+)
+def test_analysis_command_lines_fail_in_one_line(argv, capsys):
+    from astsmc_eval.analysis.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("astsmc-analysis") and "\n" not in err

@@ -10,7 +10,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from astsmc_eval.cli import EXIT_INPUT, fail
+from astsmc_eval.cli import fail
 
 __all__ = ["TOOLS", "main"]
 
@@ -46,9 +46,12 @@ def usage() -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool named by the first argument; returns its exit status."""
     args = list(sys.argv[1:] if argv is None else argv)
-    if not args or args[0] in ("-h", "--help"):
+    if not args:  # the list of tools on stdout, the error as one line on stderr
         print(usage())
-        return 0 if args else EXIT_INPUT
+        return fail("astsmc-analysis", f"expected a tool, one of {list(TOOLS)}")
+    if args[0] in ("-h", "--help"):
+        print(usage())
+        return 0
     name, rest = args[0], args[1:]
     if name not in TOOLS:
         return fail("astsmc-analysis", f"unknown tool {name!r}; expected one of {list(TOOLS)}")

@@ -25,6 +25,8 @@ Run: ``astsmc-analysis residual-probe [--episodes 16] [--limit 3] [--off 3] [--l
 
 from __future__ import annotations
 
+import argparse
+import math
 from typing import Any
 
 import numpy as np
@@ -92,13 +94,26 @@ class OracleResidual(BatchedPolicy):
 PROG = "astsmc-analysis residual-probe"
 
 
+def _non_negative(text: str) -> float:
+    """An argparse ``type``: a finite number >= 0 (volts, degrees or seconds)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
+
 def parser() -> Parser:
     """The tool's command line."""
     p = Parser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=positive_int, default=16, help="validation episodes (default 16)")
-    p.add_argument("--limit", type=float, default=3.0, help="bang-off residual limit [V]")
-    p.add_argument("--off", type=float, default=3.0, help="error below which the bang-off residual is off [deg]")
-    p.add_argument("--lead", type=float, default=0.05, help="bang-off prediction horizon of the error [s]")
+    p.add_argument("--limit", type=_non_negative, default=3.0, help="bang-off residual limit [V]")
+    p.add_argument(
+        "--off", type=_non_negative, default=3.0, help="error below which the bang-off residual is off [deg]"
+    )
+    p.add_argument("--lead", type=_non_negative, default=0.05, help="bang-off prediction horizon of the error [s]")
     p.add_argument("--target", default="pid-conservative", help="the oracle's target controller (a policy name)")
     return p
 

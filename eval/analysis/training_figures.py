@@ -21,7 +21,7 @@ import yaml
 
 from astsmc_baselines.smc import ASTSMC
 from astsmc_eval import cli
-from astsmc_eval.cli import Parser
+from astsmc_eval.cli import Parser, bounded_int
 from astsmc_eval.ensemble import manifest_path, read_manifest
 from astsmc_eval.io import check_out_dir, write_with
 from astsmc_eval.policies import load_residual_agent, make_policy
@@ -151,7 +151,9 @@ def parser() -> Parser:
     p = Parser(prog=PROG, description="Figures of a training run.")
     p.add_argument("run", help="the run's folder (written by astsmc-train), or a shipped model's")
     p.add_argument("--out", help="output folder (default: the run's folder)")
-    p.add_argument("--seed", type=int, help="randomized-test seed of the tracking figure (default: its first)")
+    p.add_argument(
+        "--seed", type=bounded_int(0, 2**62), help="randomized-test seed of the tracking figure (default: its first)"
+    )
     return p
 
 
