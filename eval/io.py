@@ -182,8 +182,10 @@ def check_out_dir(path: str | Path) -> Path:
 
 
 def check_writable(path: str | Path, flag: str, expected: str, *, is_file: bool = False) -> Path:
-    """Check, without writing, that ``path`` (a folder, or a file with ``is_file``) can be
-    written: its nearest existing ancestor (itself, for a folder) is a writable folder.
+    """Check, leaving nothing behind, that ``path`` (a folder, or a file with ``is_file``) can
+    be written: its nearest existing ancestor (itself, for a folder) is a folder that accepts a
+    new file. Permissions are not enough (root passes every ``os.access`` check, and /proc
+    refuses files whatever they say), so a nameless temporary file is made there and removed.
 
     Raises:
         ValueError: ``FLAG: PATH ...; expected EXPECTED`` when it is the wrong kind, lies under
@@ -196,7 +198,14 @@ def check_writable(path: str | Path, flag: str, expected: str, *, is_file: bool 
     if not existing.is_dir():
         what = "is a file" if existing == p else f"lies under the file {str(existing)!r}"
         raise ValueError(f"{flag}: {str(p)!r} {what}; expected {expected}")
-    if not os.access(existing, os.W_OK | os.X_OK):
+    refused = not os.access(existing, os.W_OK | os.X_OK)
+    if not refused:
+        try:
+            with tempfile.TemporaryFile(dir=existing):
+                pass
+        except OSError:
+            refused = True
+    if refused:
         raise ValueError(f"{flag}: {str(p)!r} is not writable ({str(existing)!r} refuses new files)")
     return p
 

@@ -628,3 +628,13 @@ def test_the_console_script_finds_a_module_of_the_current_folder(tmp_path):
     elsewhere.mkdir()
     res = subprocess.run([*argv, "--out", "o2"], cwd=elsewhere, capture_output=True, text=True, timeout=300)
     assert res.returncode == 2 and "'mymod:Policy': cannot import it" in res.stderr and not (elsewhere / "o2").exists()
+
+
+def test_an_output_path_that_refuses_files_fails_before_the_run_even_for_root(tmp_path):
+    """/proc refuses new files whatever os.access says (the census ran as root)."""
+    from astsmc_eval.io import check_writable
+
+    with pytest.raises(ValueError, match=r"--root-md: '/proc/no-such/out' is not writable \('/proc' refuses"):
+        check_writable("/proc/no-such/out", "--root-md", "a file", is_file=True)
+    assert check_writable(tmp_path / "new" / "x.md", "--root-md", "a file", is_file=True)
+    assert list(tmp_path.iterdir()) == []  # the probe leaves nothing
