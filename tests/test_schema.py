@@ -299,6 +299,7 @@ def test_eval_side_inputs_found_by_the_census_are_one_line(tmp_path):
         ["residual-probe", "--off", "nan"],
         ["residual-probe", "--lead", "inf"],
         ["training-figures", "run", "--seed", "-1"],
+        ["training-figures", "run", "--seed", "0"],
     ],
 )
 def test_analysis_command_lines_fail_in_one_line(argv, capsys):

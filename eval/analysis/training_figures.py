@@ -30,7 +30,7 @@ from astsmc_gym.evaluation import rollout
 from astsmc_gym.params import N_JOINTS
 from astsmc_gym.per_joint import JointSharedAgent
 from astsmc_gym.residual import ResidualAgentPolicy
-from astsmc_gym.suites import VALIDATION_SUITE, Suite, get_suite, load_suite
+from astsmc_gym.suites import FIRST_TEST_SEED, VALIDATION_SUITE, Suite, get_suite, load_suite
 
 __all__ = ["learning_curve", "main", "tracking_comparison"]
 
@@ -152,7 +152,9 @@ def parser() -> Parser:
     p.add_argument("run", help="the run's folder (written by astsmc-train), or a shipped model's")
     p.add_argument("--out", help="output folder (default: the run's folder)")
     p.add_argument(
-        "--seed", type=bounded_int(0, 2**62), help="randomized-test seed of the tracking figure (default: its first)"
+        "--seed",
+        type=bounded_int(FIRST_TEST_SEED, 2**62),  # the figure is titled randomized-test: a test seed
+        help="randomized-test seed of the tracking figure (default: its first)",
     )
     return p
 
