@@ -19,7 +19,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
-__all__ = ["EXIT_INPUT", "EXIT_INTERRUPTED", "Parser", "fail", "positive_int", "run"]
+__all__ = ["EXIT_INPUT", "EXIT_INTERRUPTED", "Parser", "bounded_int", "fail", "positive_int", "run"]
 
 EXIT_INPUT = 2  #: bad input
 EXIT_INTERRUPTED = 130  #: Ctrl-C, as a shell reports SIGINT
@@ -41,6 +41,25 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
+
+
+def bounded_int(lo: int, hi: int) -> Callable[[str], int]:
+    """An argparse ``type``: an integer from ``lo`` to ``hi`` (a count of threads, jobs, ...
+    that must stay within what the machine can start).
+    """
+    expected = f"a positive number (an integer up to {hi})" if lo == 1 else f"an integer from {lo} to {hi}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return value
+
+    parse.__name__ = f"int_from_{lo}_to_{hi}"
+    return parse
 
 
 class Parser(argparse.ArgumentParser):

@@ -57,6 +57,62 @@ def test_config_files_are_checked_strictly_in_one_line(extra, message, tmp_path)
     assert message in text and "\n" not in text and str(cfg) in text
 
 
+@pytest.mark.parametrize(
+    ("algo", "extra", "message"),
+    [  # every integer SB3 argument has an upper bound (the census: 1e30 and 10**12 were accepted)
+        ("sac", {"batch_size": 10**30}, "batch_size: input should be less than or equal to 100000, got 10"),
+        ("sac", {"batch_size": 4096, "buffer_size": 1000}, "batch_size: expected at most buffer_size (1000), got 4096"),
+        ("td3", {"batch_size": 101, "buffer_size": 100}, "batch_size: expected at most buffer_size (100), got 101"),
+        ("sac", {"gradient_steps": 10**12}, "gradient_steps: input should be less than or equal to 1000"),
+        ("sac", {"gradient_steps": -2}, "gradient_steps: input should be greater than or equal to -1"),
+        ("sac", {"train_freq": 10**12}, "train_freq: input should be less than or equal to 100000"),
+        ("sac", {"learning_starts": 10**10}, "learning_starts: input should be less than or equal to 1000000000"),
+        (
+            "sac",
+            {"target_update_interval": 10**12},
+            "target_update_interval: input should be less than or equal to 1000000",
+        ),
+        ("sac", {"sde_sample_freq": 10**7}, "sde_sample_freq: input should be less than or equal to 1000000"),
+        ("sac", {"stats_window_size": 10**5}, "stats_window_size: input should be less than or equal to 10000"),
+        ("td3", {"policy_delay": 1001}, "policy_delay: input should be less than or equal to 1000"),
+        ("ppo", {"n_steps": 100_001}, "n_steps: input should be less than or equal to 100000"),
+        ("ppo", {"n_steps": 20_000, "n_envs": 1000}, "n_steps * n_envs should be at most 10000000 (PPO's rollout"),
+        ("ppo", {"n_epochs": 1001}, "n_epochs: input should be less than or equal to 1000"),
+        ("ppo", {"batch_size": 100_001}, "batch_size: input should be less than or equal to 100000"),
+    ],
+)
+def test_integer_sb3_arguments_have_upper_bounds(algo, extra, message, tmp_path, capsys):
+    cfg = tmp_path / "c.yml"
+    cfg.write_text(yaml.safe_dump(extra))
+    with pytest.raises(ValueError) as info:
+        load_hyperparams(algo, cfg)
+    text = str(info.value)
+    assert message in text and "\n" not in text and str(cfg) in text
+    # through the command line: one line, exit 2, and no run folder (it used to train, or hang)
+    out = tmp_path / "o" / "run"
+    argv = ["--algo", algo, "--config", str(cfg), "--out", str(out), "--timesteps", "1", "--no-progress"]
+    assert main([*argv, "--threads", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    ("algo", "extra"),
+    [  # the bounds themselves are accepted
+        ("sac", {"batch_size": 100_000, "buffer_size": 100_000, "gradient_steps": 1000, "train_freq": 100_000}),
+        ("sac", {"gradient_steps": -1, "learning_starts": 10**9, "sde_sample_freq": -1, "stats_window_size": 10_000}),
+        ("sac", {"target_update_interval": 10**6, "sde_sample_freq": 10**6}),
+        ("td3", {"policy_delay": 1000, "batch_size": 1000, "buffer_size": 1000}),
+        ("ppo", {"n_steps": 100_000, "n_envs": 100, "n_epochs": 1000, "batch_size": 100_000}),
+    ],
+)
+def test_integer_sb3_arguments_are_accepted_up_to_their_bounds(algo, extra, tmp_path):
+    cfg = tmp_path / "c.yml"
+    cfg.write_text(yaml.safe_dump(extra))
+    params = load_hyperparams(algo, cfg)
+    assert {k: params[k] for k in extra} == extra
+
+
 def test_zoo_layout_keeps_this_projects_keys_out_of_the_algorithms_entry(tmp_path):
     cfg = tmp_path / "zoo.yml"
     cfg.write_text(yaml.safe_dump({ENV: {"warmup_std": 0.2}}))

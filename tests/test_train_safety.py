@@ -658,3 +658,206 @@ def test_resume_on_a_finished_ensemble_changes_nothing(tmp_path, capsys):
         f"--resume: the ensemble in {str(out)!r} has finished (ensemble.yml); nothing to do"
     )
     assert snapshot(out) == before
+
+
+# ---------------------------------------------------------------- bounded flags, layout, bounded reads
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [  # --threads 1000000 used to hang in torch.set_num_threads, then segfault
+        (
+            ["--threads", "1000000"],
+            "argument --threads: expected a positive number (an integer up to 256), got '1000000'",
+        ),
+        (["--threads", "0"], "argument --threads: expected a positive number (an integer up to 256), got '0'"),
+        (["--threads", "257"], "argument --threads: expected a positive number (an integer up to 256)"),
+        (
+            ["--seeds", "0", "1", "--jobs", "1000000"],
+            "argument --jobs: expected a positive number (an integer up to 256)",
+        ),
+        (["--seeds", "0", "1", "--jobs", "-1"], "argument --jobs: expected a positive number"),
+        (
+            ["--timesteps", str(10**10)],
+            "argument --timesteps: expected a positive number (an integer up to 1000000000)",
+        ),
+    ],
+)
+def test_threads_jobs_and_timesteps_are_bounded_in_one_line(tmp_path, argv, message, capsys):
+    out = tmp_path / "o"
+    assert main([*argv, "--out", str(out), "--config", str(write_config(tmp_path / "c.yml")), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and not out.exists()
+
+
+def test_bounded_int_and_builds_threads():
+    from astsmc_eval.cli import bounded_int
+
+    parse = bounded_int(1, 256)
+    assert parse("1") == 1 and parse("256") == 256
+    for bad in ("0", "257", "x", "1.5", ""):
+        with pytest.raises(argparse.ArgumentTypeError, match="expected a positive number"):
+            parse(bad)
+    with pytest.raises(argparse.ArgumentTypeError, match="expected an integer from -1 to 3, got '4'"):
+        bounded_int(-1, 3)("4")
+    params = {**yaml.safe_load(yaml.safe_dump(TINY)), "n_timesteps": 10, "policy": "MlpPolicy"}
+    with pytest.raises(ValueError, match="--threads: expected an integer from 1 to 256, got 1000000"):
+        build(argparse.Namespace(algo="sac", seed=0, threads=10**6), params, Path("unused"))
+    assert torch.get_num_threads() == 1
+
+
+def _fifo(path: Path) -> None:
+    path.unlink(missing_ok=True)
+    os.mkfifo(path)
+
+
+def _replace_tree(path: Path, make) -> None:
+    shutil.rmtree(path) if path.is_dir() else path.unlink(missing_ok=True)
+    make(path)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda r: _replace_tree(r / "checkpoints", lambda p: p.write_text("x")), "checkpoints is a regular file"),
+        (
+            lambda r: _replace_tree(r / "checkpoints", lambda p: os.symlink(r.parent, p)),
+            "checkpoints is a symlink to",
+        ),
+        (lambda r: _replace_tree(r / "tb", lambda p: p.write_text("x")), "tb is a regular file; expected a folder"),
+        (lambda r: (r / "checkpoints" / "discarded").write_text("x"), "checkpoints/discarded is a regular file"),
+        (lambda r: _replace_tree(r / "validation.json", lambda p: p.mkdir()), "validation.json is a folder"),
+        (
+            lambda r: _replace_tree(r / "validation.json", lambda p: os.symlink("/dev/zero", p)),
+            "validation.json is a device; expected a regular file",
+        ),
+        (lambda r: _fifo(r / "validation.json"), "validation.json is a FIFO; expected a regular file"),
+        (lambda r: _fifo(r / "best_model.zip"), "best_model.zip is a FIFO; expected a regular file"),
+        (
+            lambda r: _replace_tree(r / "best_model.zip", lambda p: os.symlink(r / "gone", p)),
+            "best_model.zip is a dangling symlink",
+        ),
+        (lambda r: _fifo(r / "config.yml"), "config.yml is a FIFO"),
+        (lambda r: _replace_tree(r / "args.yml", lambda p: p.mkdir()), "args.yml is a folder"),
+    ],
+)
+def test_resume_refuses_a_run_folder_laid_out_otherwise_and_changes_nothing(killed, change, message, capsys):
+    """``checkpoints`` a file used to start the run over (deleting best_model.zip and
+    validation.json) and then fail with "File exists"; /dev/zero as validation.json was a
+    MemoryError. The layout is checked before anything is read or changed.
+    """
+    change(killed)
+    before = snapshot(killed)
+    assert cli("--out", str(killed), "--resume") == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "nothing changed" in err
+    assert "from scratch" not in err and "skipping" not in err
+    assert snapshot(killed) == before
+
+
+def test_a_sidecar_that_is_not_a_regular_file_or_too_large_is_skipped(killed, capsys):
+    """A sidecar linked to /dev/zero used to be read whole (3.3 GiB); a FIFO would block."""
+    from astsmc_train.checkpoints import MAX_SIDECAR_BYTES
+
+    folder = killed / "checkpoints"
+    (folder / "model_300_steps.json").unlink()
+    os.symlink("/dev/zero", folder / "model_300_steps.json")
+    _fifo(folder / "model_200_steps.json")
+    with open(folder / "model_100_steps.json", "r+b") as f:  # sparse: larger than the limit, nothing on disk
+        f.truncate(MAX_SIDECAR_BYTES + 1)
+    _, found, _ = resume_latest(killed)
+    err = capsys.readouterr().err
+    assert found is None
+    assert "model_300_steps.json: a device; expected a regular file" in err
+    assert "model_200_steps.json: a FIFO; expected a regular file" in err
+    assert f"model_100_steps.json: larger than the limit of {MAX_SIDECAR_BYTES} bytes" in err
+
+
+def test_a_checkpoint_file_that_is_not_a_regular_file_is_skipped(killed, capsys):
+    folder = killed / "checkpoints"
+    _fifo(folder / "best_model_300_steps.zip")  # zipfile would block opening it
+    (folder / "model_replay_buffer_200_steps.npz").unlink()
+    os.symlink("/dev/zero", folder / "model_replay_buffer_200_steps.npz")
+    _, found, _ = resume_latest(killed)
+    err = capsys.readouterr().err
+    assert found.steps == 100
+    assert "best_model_300_steps.zip': a FIFO; expected a file" in err
+    assert "model_replay_buffer_200_steps.npz': a device; expected a file" in err
+
+
+def test_run_files_are_read_with_a_stated_limit(killed, tmp_path):
+    """validation.json and the other JSON files of a run are read at most their limit + 1
+    bytes: a 1 GiB (sparse) file costs no more memory than the limit.
+    """
+    import tracemalloc
+
+    from astsmc_gym.params import DT
+    from astsmc_train.callbacks import ValidationCallback
+    from astsmc_train.checkpoints import _current_curve
+    from astsmc_train.files import MAX_VALIDATION_BYTES, read_json, read_regular, read_tail
+
+    built = fresh(killed)
+    big = tmp_path / "big"
+    big.mkdir()
+    with open(big / "validation.json", "wb") as f:
+        f.truncate(2**30)
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError, match=f"larger than the limit of {MAX_VALIDATION_BYTES} bytes"):
+            read_json(big / "validation.json", MAX_VALIDATION_BYTES, "v")
+        assert _current_curve(big) == []
+        with pytest.raises(ValueError, match="larger than the limit") as info:
+            ValidationCallback(built.suite, big, 100, built.residual, DT)
+        assert "\n" not in str(info.value) and "validation.json" in str(info.value)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 2 * MAX_VALIDATION_BYTES + 2**20
+    zero = tmp_path / "zero"
+    zero.mkdir()
+    os.symlink("/dev/zero", zero / "validation.json")
+    assert _current_curve(zero) == []
+    with pytest.raises(ValueError, match=r"validation\.json': a device; expected a regular file"):
+        ValidationCallback(built.suite, zero, 100, built.residual, DT)
+    with pytest.raises(ValueError, match="a folder; expected a regular file"):
+        read_regular(tmp_path, 10, "here")
+    (tmp_path / "deep.json").write_text("[" * 100_000)
+    with pytest.raises(ValueError, match="nested too deeply"):
+        read_json(tmp_path / "deep.json", 10**6, "deep")
+    (tmp_path / "log").write_text("x" * 100_000 + "\nlast line\n")
+    assert read_tail(tmp_path / "log", 1000).strip().splitlines()[-1] == "last line"
+    assert read_tail(zero / "validation.json") == ""
+
+
+def test_a_sidecar_whose_curve_could_not_be_read_back_is_skipped(killed, capsys):
+    """A sidecar under its limit may hold a curve that, written to validation.json, is over
+    that file's limit: it is skipped before anything is written (the census's 10**5 points).
+    """
+    from astsmc_train.checkpoints import MAX_SIDECAR_BYTES
+    from astsmc_train.files import MAX_VALIDATION_BYTES
+
+    path = killed / "checkpoints" / "model_300_steps.json"
+    meta = json.loads(path.read_text())
+    point = meta["validation"]["curve"][0]
+    meta["validation"] = {"curve": [point] * 100_000, "best": point}
+    text = json.dumps(meta)
+    assert len(text) < MAX_SIDECAR_BYTES
+    assert len(json.dumps(meta["validation"], indent=2)) > MAX_VALIDATION_BYTES
+    path.write_text(text)
+    before = (killed / "validation.json").read_bytes()
+    _, found, _ = resume_latest(killed)
+    err = capsys.readouterr().err
+    assert found.steps == 200
+    assert f"validation: {len(json.dumps(meta['validation'], indent=2)) + 1} bytes as validation.json" in err
+    assert (killed / "validation.json").read_bytes() == before
+
+
+def test_a_run_of_too_many_validations_is_refused_before_its_folder_exists(tmp_path, capsys):
+    from astsmc_train.callbacks import MAX_VALIDATIONS
+
+    cfg = write_config(tmp_path / "c.yml", eval_freq=1)
+    out = tmp_path / "o"
+    assert cli("--timesteps", str(MAX_VALIDATIONS), "--out", str(out), "--config", str(cfg)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"validations; expected at most {MAX_VALIDATIONS} (raise eval_freq)" in err
+    assert not out.exists()

@@ -27,8 +27,13 @@ from astsmc_gym.per_joint import JointSharedAgent
 from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.residual_env import ResidualSettings
 from astsmc_gym.suites import Suite, check_training_seeds
+from astsmc_train.files import MAX_VALIDATION_BYTES, describe, read_json
 
-__all__ = ["SpeedCallback", "ValidationCallback", "check_validation_state"]
+__all__ = ["MAX_VALIDATIONS", "SpeedCallback", "ValidationCallback", "check_validation_state"]
+
+#: the most validations of one run: its ``validation.json`` (about 190 bytes a point) then
+#: stays far below :data:`~astsmc_train.files.MAX_VALIDATION_BYTES`, the limit it is read back with
+MAX_VALIDATIONS = 10_000
 
 #: the entries of a point of the validation curve: timesteps (SB3's, an int) and numbers
 POINT_KEYS = ("timesteps", "rms_deg", "tv_u", "failure_rate", "wall_time_s")
@@ -90,11 +95,8 @@ class ValidationCallback(BaseCallback):
         self.per_joint = per_joint
         path = self.out / "validation.json"
         self.state: dict[str, Any] = {"curve": [], "best": None}
-        if path.exists():
-            try:
-                self.state = check_validation_state(json.loads(path.read_text()), str(path))
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-                raise ValueError(f"{str(path)!r}: unreadable ({e})") from None
+        if describe(path) is not None:  # a regular file of at most MAX_VALIDATION_BYTES
+            self.state = check_validation_state(read_json(path, MAX_VALIDATION_BYTES, repr(str(path))), str(path))
         self._next = 0
         self._t0 = time.perf_counter()
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import re
 import shutil
 import sys
@@ -47,12 +48,14 @@ from stable_baselines3.common.callbacks import BaseCallback
 from astsmc_eval.io import write_json_atomic, write_with
 from astsmc_eval.models import check_zip
 from astsmc_train.callbacks import ValidationCallback, check_validation_state
+from astsmc_train.files import MAX_VALIDATION_BYTES, describe, read_json
 
 __all__ = [
     "FORMAT",
     "LOCK_NAME",
     "Checkpoint",
     "CheckpointCallback",
+    "check_run_folder",
     "checkpoints",
     "load_latest",
     "lock_folder",
@@ -200,12 +203,7 @@ def read_sidecar(ckpt: Checkpoint, model: Any) -> dict[str, Any]:
         ValueError: one line naming the file and the bad entry.
     """
     where = str(ckpt.sidecar)
-    if ckpt.sidecar.stat().st_size > MAX_SIDECAR_BYTES:
-        raise ValueError(f"{where}: larger than the limit of {MAX_SIDECAR_BYTES} bytes")
-    try:
-        meta = json.loads(ckpt.sidecar.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ValueError(f"{where}: not valid JSON ({e})") from None
+    meta = read_json(ckpt.sidecar, MAX_SIDECAR_BYTES, where)  # a regular file, at most the limit read
     if not isinstance(meta, dict):
         raise ValueError(f"{where}: expected a JSON mapping, got {type(meta).__name__}")
     if meta.get("format") != FORMAT:
@@ -224,6 +222,11 @@ def read_sidecar(ckpt: Checkpoint, model: Any) -> dict[str, Any]:
         )
     best = _flag(meta, "best_model", where)
     state = check_validation_state(meta.get("validation"), f"{where}: validation")
+    size = len(json.dumps(state, indent=2)) + 1  # as rewind writes it to validation.json (ASCII)
+    if size > MAX_VALIDATION_BYTES:  # it could not be read back
+        raise ValueError(
+            f"{where}: validation: {size} bytes as validation.json, above its limit of {MAX_VALIDATION_BYTES}"
+        )
     if state["curve"] and state["curve"][-1]["timesteps"] > ckpt.steps:
         raise ValueError(f"{where}: validation: a point after the checkpoint's {ckpt.steps} timesteps")
     if best != (state["best"] is not None):
@@ -337,6 +340,15 @@ def restore(model: Any, ckpt: Checkpoint) -> dict[str, Any]:
     """
     meta = read_sidecar(ckpt, model)
     where = f"checkpoint file {str(ckpt.model)!r}"
+    files = [
+        ckpt.model,
+        *([ckpt.best] if meta["best_model"] else []),
+        *([ckpt.buffer] if meta["replay_buffer"] else []),
+    ]
+    for path in files:  # before any reader opens them: a FIFO would block it, a device feed it forever
+        kind = describe(path)
+        if kind != "file":
+            raise ValueError(f"checkpoint file {str(path)!r}: {'missing' if kind is None else kind}; expected a file")
     _check_model_zip(model, ckpt.model, where)
     if meta["best_model"]:
         check_zip(ckpt.best, f"checkpoint file {str(ckpt.best)!r}")
@@ -411,6 +423,38 @@ def rewind(out: Path, ckpt: Checkpoint, state: dict[str, Any]) -> None:
     _discard_after(ckpt.folder, ckpt.steps)
 
 
+#: what a run folder holds, as astsmc-train writes it: these are folders when present ...
+RUN_FOLDERS = ("checkpoints", "checkpoints/discarded", "tb")
+#: ... and these regular files (a symlink to one is one)
+RUN_FILES = ("config.yml", "args.yml", "command.txt", "validation.json", "best_model.zip", "final_model.zip")
+
+
+def check_run_folder(out: Path) -> None:
+    """Refuse a run folder ``out`` that is not laid out as astsmc-train writes it, before
+    ``--resume`` changes anything in it: each of :data:`RUN_FOLDERS` must be a folder if
+    present (``checkpoints`` its own, not a symlink: checkpoints are written and moved in it),
+    each of :data:`RUN_FILES` a regular file if present.
+
+    Raises:
+        ValueError: one line naming the entry, what it is and what was expected.
+    """
+    article = {"file": "a regular file", "folder": "a folder"}
+    problem = None
+    for name in (*RUN_FOLDERS, *RUN_FILES):
+        expected = "folder" if name in RUN_FOLDERS else "file"
+        kind = describe(out / name)
+        if kind not in (None, expected):
+            problem = f"{name} is {article.get(kind, kind)}; expected {article[expected]}"
+        elif name == "checkpoints" and (out / name).is_symlink():
+            problem = f"{name} is a symlink to {os.readlink(out / name)!r}; expected the run's own folder"
+        if problem:
+            break
+    if problem:
+        raise ValueError(
+            f"--resume: {str(out)!r} is not a run folder as astsmc-train writes it: {problem}; nothing changed"
+        )
+
+
 def start_over(out: Path, folder: Path) -> None:
     """Clear what a run wrote before it had a checkpoint: no curve, no best model, and every
     checkpoint file set aside.
@@ -421,10 +465,13 @@ def start_over(out: Path, folder: Path) -> None:
 
 
 def _current_curve(out: Path) -> list[Any]:
-    """The points of ``out/validation.json`` now ([] when unreadable)."""
+    """The points of ``out/validation.json`` now ([] when unreadable, not a regular file or
+    larger than :data:`~astsmc_train.files.MAX_VALIDATION_BYTES`).
+    """
+    path = out / "validation.json"
     try:
-        curve = json.loads((out / "validation.json").read_text())["curve"]
-    except (OSError, ValueError, KeyError, TypeError):
+        curve = read_json(path, MAX_VALIDATION_BYTES, str(path))["curve"]
+    except (ValueError, KeyError, TypeError):
         return []
     return curve if isinstance(curve, list) else []
 

@@ -34,12 +34,12 @@ from typing import Any
 
 import yaml
 
-from astsmc_eval.cli import Parser, positive_int, run
+from astsmc_eval.cli import Parser, bounded_int, run
 from astsmc_eval.io import check_writable, write_atomic, write_with
 from astsmc_gym import RESIDUAL_ENV_ID
 from astsmc_gym.params import DT
 from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, Suite, check_training_seeds, load_suite
-from astsmc_train.config import PROJECT_KEYS, PROJECT_ONLY_KEYS
+from astsmc_train.config import MAX_BUDGET, PROJECT_KEYS, PROJECT_ONLY_KEYS
 
 __all__ = ["check_out_folder", "load_hyperparams", "main", "resolve_params", "saved_args", "train"]
 
@@ -47,6 +47,9 @@ HYPERPARAMS = Path(__file__).with_name("hyperparams")
 #: keys of ours beside SB3's constructor arguments
 EXTRA_KEYS = ("n_timesteps", "policy", "n_envs", *PROJECT_KEYS)
 ALGOS = ("sac", "td3", "ppo")
+MAX_THREADS = 256  #: --threads: torch threads of one run (torch hangs, then crashes, at 10**6)
+MAX_JOBS = 256  #: --jobs: ensemble members trained at once (a process each)
+MAX_TIMESTEPS = MAX_BUDGET  #: --timesteps: the budget's limit, as n_timesteps in a config
 
 
 #: SB3 arguments that take a schedule; "lin_X" is rl-baselines3-zoo's linear decay from X to 0
@@ -89,13 +92,13 @@ def load_hyperparams(algo: str, config: str | Path | None = None, env_id: str = 
     Raises:
         ValueError: one line naming the file, the key and what was expected.
     """
-    from astsmc_gym.datafiles import parse_yaml, read_data_file
+    from astsmc_gym.datafiles import read_data_file
 
     if algo not in ALGOS:
         raise ValueError(f"--algo: {algo!r} is not one of {list(ALGOS)}")
     path = HYPERPARAMS / f"{algo}.yml"
     where = f"hyperparameter file {str(path)!r}"
-    params = _sections(parse_yaml(path.read_text(), where), env_id, where, zoo_only=True)
+    params = _sections(read_data_file(path, "hyperparameter"), env_id, where, zoo_only=True)
     if config is not None:
         where = f"config file {str(config)!r}"
         params.update(_sections(read_data_file(config, "config"), env_id, where, zoo_only=False))
@@ -226,6 +229,7 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
 
     from astsmc_baselines.residual import make_residual_vector_env
     from astsmc_train.algorithms import ALGORITHMS, zero_last_layer
+    from astsmc_train.callbacks import MAX_VALIDATIONS
     from astsmc_train.vec_env import NativeVecEnv, PerJointVecEnv
 
     missing = [k for k in ("policy", "n_envs", "n_timesteps", "eval_freq", "checkpoint_freq") if k not in params]
@@ -235,7 +239,16 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
     total, eval_freq, checkpoint_freq = (_positive(params, k) for k in ("n_timesteps", "eval_freq", "checkpoint_freq"))
     seeds = [TRAIN_SEEDS.start + args.seed * n_envs + i for i in range(n_envs)]
     check_training_seeds(seeds)
-    torch.set_num_threads(max(1, args.threads))
+    validations = -(-total // eval_freq) + 1  # at the start, every eval_freq steps, and at the end
+    if validations > MAX_VALIDATIONS:
+        raise ValueError(
+            f"eval_freq: {eval_freq} in a budget of {total} agent steps is {validations} validations; "
+            f"expected at most {MAX_VALIDATIONS} (raise eval_freq)"
+        )
+    threads = args.threads
+    if isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= MAX_THREADS:
+        raise ValueError(f"--threads: expected an integer from 1 to {MAX_THREADS}, got {threads!r}")
+    torch.set_num_threads(threads)
     env_kwargs = params.get("env_kwargs") or {}
     if not isinstance(env_kwargs, dict):
         raise ValueError(f"env_kwargs: expected a mapping, got {env_kwargs!r}")
@@ -296,10 +309,11 @@ def train(args: argparse.Namespace, command: str) -> Path:
 
     Raises:
         ValueError: one line, before any work, for a bad config or argument, or an ``--out``
-            that is a file, is not writable, holds another run, holds no run to resume, or is
-            in use by another writer.
+            that is a file, is not writable, holds another run, holds no run to resume, is not
+            laid out as a run folder (``checkpoints.check_run_folder``: checked before a resume
+            changes anything), or is in use by another writer.
     """
-    from astsmc_train.checkpoints import load_latest, lock_folder, rewind, start_over
+    from astsmc_train.checkpoints import check_run_folder, load_latest, lock_folder, rewind, start_over
 
     out = Path(args.out)
     check_out_folder(out, args.resume)
@@ -308,9 +322,11 @@ def train(args: argparse.Namespace, command: str) -> Path:
             return out
         if not (out / "config.yml").exists():
             raise ValueError(f"--resume: {str(out)!r} holds no run to resume (no config.yml)")
+        check_run_folder(out)  # before anything in it is read or changed
         with lock_folder(out):
             if _finished(out):  # its writer finished while we waited for the lock
                 return out
+            check_run_folder(out)  # again, now that no one else can write to it
             built = build(args, _resumed_params(args, out), out)
             model, ckpt, state = load_latest(out / "checkpoints", built.make_model, built.model)
             if ckpt is None:
@@ -425,7 +441,10 @@ _SAVED_TYPES: dict[str, tuple[str, Callable[[Any], bool]]] = {
         lambda v: v is None or (isinstance(v, list) and bool(v) and all(type(s) is int and s >= 0 for s in v)),
     ),
     "no_base": ("true or false", lambda v: isinstance(v, bool)),
-    "timesteps": ("null or a positive integer", lambda v: v is None or (type(v) is int and v > 0)),
+    "timesteps": (
+        f"null or a positive integer up to {MAX_TIMESTEPS}",
+        lambda v: v is None or (type(v) is int and 0 < v <= MAX_TIMESTEPS),
+    ),
     "config": ("null or a path", lambda v: v is None or isinstance(v, str)),
 }
 
@@ -458,7 +477,11 @@ def parser() -> Parser:
     """The command line of ``astsmc-train``."""
     p = Parser(prog="astsmc-train", description="Train a residual agent on ThreeDofArmResidual-v0.")
     p.add_argument("--algo", choices=ALGOS, default="sac")
-    p.add_argument("--timesteps", type=int, help="agent steps (decisions), summed over sub-envs")
+    p.add_argument(
+        "--timesteps",
+        type=bounded_int(1, MAX_TIMESTEPS),
+        help=f"agent steps (decisions), summed over sub-envs (at most {MAX_TIMESTEPS})",
+    )
     p.add_argument("--seed", type=int, default=0, help="training seed (episodes from TRAIN_SEEDS)")
     p.add_argument(
         "--seeds",
@@ -466,12 +489,21 @@ def parser() -> Parser:
         nargs="+",
         help="train an ensemble: one member per seed, side by side (astsmc_train.ensemble)",
     )
-    p.add_argument("--jobs", type=int, help="with --seeds: members trained at once (default: one per core)")
+    p.add_argument(
+        "--jobs",
+        type=bounded_int(1, MAX_JOBS),
+        help=f"with --seeds: members trained at once (default: one per core; at most {MAX_JOBS})",
+    )
     p.add_argument("--out", required=True, help="the run's folder")
     p.add_argument("--config", help="YAML file of hyperparameters overriding train/hyperparams/ALGO.yml")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--no-base", action="store_true", help="switch ASTSMC off: pure RL with the full voltage range")
-    p.add_argument("--threads", type=positive_int, default=2, help="torch threads (default 2)")
+    p.add_argument(
+        "--threads",
+        type=bounded_int(1, MAX_THREADS),
+        default=2,
+        help=f"torch threads (default 2, at most {MAX_THREADS})",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -484,14 +516,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(args: argparse.Namespace, command: str) -> int:
     """Check the arguments, then train one run or an ensemble."""
-    if args.timesteps is not None and args.timesteps < 1:
-        raise ValueError(f"--timesteps: expected a positive number, got {args.timesteps}")
     if args.seed < 0:
         raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
     if args.seeds is not None and min(args.seeds) < 0:
         raise ValueError(f"--seeds: expected non-negative integers, got {args.seeds}")
-    if args.jobs is not None and args.jobs < 1:
-        raise ValueError(f"--jobs: expected a positive number, got {args.jobs}")
     if args.resume and args.seeds is None:  # an ensemble's folder resumes as an ensemble
         saved = saved_args(Path(args.out), strict=True)
         if saved.get("seeds"):

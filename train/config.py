@@ -14,9 +14,23 @@ Keys are of three kinds:
   ``eval_episodes``, ``checkpoint_freq``, ``noise_type``, ``noise_std``, ``per_joint``,
   ``joint_weights``.
 
-Limits: ``n_timesteps`` <= 1e9 agent steps, ``n_envs`` <= :data:`MAX_TRAIN_ENVS`,
-``buffer_size`` <= :data:`MAX_BUFFER_SIZE` transitions (a 33-entry observation buffer of 1e7
-transitions is about 3 GB), ``eval_episodes`` <= 100 (the validation suite's size).
+Limits (every integer that sizes an allocation or a loop has one, checked before the run's
+folder is created; the error names the key, the limit and the value):
+
+* ``n_timesteps`` <= 1e9 agent steps, ``n_envs`` <= :data:`MAX_TRAIN_ENVS`,
+  ``eval_episodes`` <= 100 (the validation suite's size);
+* ``buffer_size`` <= :data:`MAX_BUFFER_SIZE` transitions (a 33-entry observation buffer of 1e7
+  transitions is about 3 GB);
+* ``batch_size`` <= :data:`MAX_BATCH_SIZE` samples, and for SAC and TD3 at most
+  ``buffer_size``;
+* ``learning_starts`` <= 1e9 agent steps (the largest budget);
+* ``train_freq`` <= :data:`MAX_TRAIN_FREQ` steps (SB3 collects that many per sub-env before
+  it checks the budget), ``gradient_steps`` from -1 to :data:`MAX_GRADIENT_STEPS` per rollout;
+* ``n_steps`` <= :data:`MAX_N_STEPS` per sub-env and ``n_steps * n_envs`` <=
+  :data:`MAX_ROLLOUT_STEPS` (PPO's rollout buffer), ``n_epochs`` <= 1000;
+* ``policy_delay`` <= 1000, ``target_update_interval`` <= 1e6, ``sde_sample_freq`` from -1
+  to 1e6, ``stats_window_size`` <= 10 000 episodes;
+* ``policy_kwargs``: layers of at most 4096 units, ``n_critics`` <= 10.
 """
 
 from __future__ import annotations
@@ -28,8 +42,14 @@ from pydantic import Field
 from astsmc_gym.schema import Number, StrictModel, check
 
 __all__ = [
+    "MAX_BATCH_SIZE",
+    "MAX_BUDGET",
     "MAX_BUFFER_SIZE",
+    "MAX_GRADIENT_STEPS",
+    "MAX_N_STEPS",
+    "MAX_ROLLOUT_STEPS",
     "MAX_TRAIN_ENVS",
+    "MAX_TRAIN_FREQ",
     "PROJECT_KEYS",
     "PROJECT_ONLY_KEYS",
     "ResidualEnvKwargs",
@@ -39,6 +59,12 @@ __all__ = [
 
 MAX_TRAIN_ENVS = 1024  #: sub-envs of one training run
 MAX_BUFFER_SIZE = 10_000_000  #: transitions of an off-policy replay buffer
+MAX_BATCH_SIZE = 100_000  #: samples of one gradient step (SAC and TD3: at most buffer_size too)
+MAX_TRAIN_FREQ = 100_000  #: steps per sub-env between two trainings (off-policy)
+MAX_GRADIENT_STEPS = 1000  #: gradient steps after each rollout (off-policy; -1: as many as steps)
+MAX_N_STEPS = 100_000  #: steps per sub-env of one PPO rollout
+MAX_ROLLOUT_STEPS = 10_000_000  #: n_steps * n_envs, PPO's rollout buffer
+MAX_BUDGET = 1_000_000_000  #: agent steps of one run (n_timesteps, learning_starts)
 #: keys of this project beside the zoo's and SB3's (the zoo would pass them to the algorithm)
 PROJECT_KEYS = (
     "env_kwargs",
@@ -58,6 +84,7 @@ PROJECT_ONLY_KEYS = tuple(k for k in PROJECT_KEYS if k not in ("env_kwargs", "no
 COMMAND_LINE_KEYS = {"seed": "--seed", "device": "(always the CPU)", "tensorboard_log": "--out", "verbose": "(fixed)"}
 
 PositiveInt = Annotated[int, Field(ge=1)]
+
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
@@ -99,7 +126,7 @@ class TrainConfig(StrictModel):
     """One run's hyperparameters (module docstring); fields left out keep SB3's defaults."""
 
     # rl-baselines3-zoo's
-    n_timesteps: Annotated[int, Field(ge=1, le=1_000_000_000)]
+    n_timesteps: Annotated[int, Field(ge=1, le=MAX_BUDGET)]
     n_envs: Annotated[int, Field(ge=1, le=MAX_TRAIN_ENVS)] = 1
     policy: Literal["MlpPolicy"] = "MlpPolicy"
     # this project's
@@ -116,30 +143,30 @@ class TrainConfig(StrictModel):
     # stable-baselines3's (SAC, TD3, PPO)
     learning_rate: Schedule | None = None
     buffer_size: Annotated[int, Field(ge=1, le=MAX_BUFFER_SIZE)] | None = None
-    batch_size: PositiveInt | None = None
-    learning_starts: Annotated[int, Field(ge=0)] | None = None
-    train_freq: PositiveInt | None = None
-    gradient_steps: Annotated[int, Field(ge=-1)] | None = None
+    batch_size: Annotated[int, Field(ge=1, le=MAX_BATCH_SIZE)] | None = None
+    learning_starts: Annotated[int, Field(ge=0, le=MAX_BUDGET)] | None = None
+    train_freq: Annotated[int, Field(ge=1, le=MAX_TRAIN_FREQ)] | None = None
+    gradient_steps: Annotated[int, Field(ge=-1, le=MAX_GRADIENT_STEPS)] | None = None
     gamma: Fraction | None = None
     tau: Fraction | None = None
     ent_coef: NonNegative | Annotated[str, Field(pattern=r"^auto(_[0-9]*\.?[0-9]+)?$")] | None = None
     target_entropy: Number | Literal["auto"] | None = None
-    target_update_interval: PositiveInt | None = None
+    target_update_interval: Annotated[int, Field(ge=1, le=1_000_000)] | None = None
     use_sde: bool | None = None
-    sde_sample_freq: Annotated[int, Field(ge=-1)] | None = None
+    sde_sample_freq: Annotated[int, Field(ge=-1, le=1_000_000)] | None = None
     policy_kwargs: PolicyKwargs | None = None
-    n_steps: PositiveInt | None = None
-    n_epochs: PositiveInt | None = None
+    n_steps: Annotated[int, Field(ge=1, le=MAX_N_STEPS)] | None = None
+    n_epochs: Annotated[int, Field(ge=1, le=1000)] | None = None
     gae_lambda: Fraction | None = None
     clip_range: Schedule | None = None
     vf_coef: NonNegative | None = None
     max_grad_norm: Positive | None = None
     normalize_advantage: bool | None = None
     target_kl: Positive | None = None
-    policy_delay: PositiveInt | None = None
+    policy_delay: Annotated[int, Field(ge=1, le=1000)] | None = None
     target_policy_noise: NonNegative | None = None
     target_noise_clip: NonNegative | None = None
-    stats_window_size: PositiveInt | None = None
+    stats_window_size: Annotated[int, Field(ge=1, le=10_000)] | None = None
 
 
 def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], where: str) -> dict[str, Any]:
@@ -165,4 +192,13 @@ def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], wh
         raise ValueError(f"{where}: joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
     if config.noise_type is not None and config.noise_std is None:
         raise ValueError(f"{where}: noise_type: 'normal' needs noise_std, the std of the action noise")
+    if config.batch_size is not None and config.buffer_size is not None and config.batch_size > config.buffer_size:
+        raise ValueError(
+            f"{where}: batch_size: expected at most buffer_size ({config.buffer_size}), got {config.batch_size}"
+        )
+    if config.n_steps is not None and config.n_steps * config.n_envs > MAX_ROLLOUT_STEPS:
+        raise ValueError(
+            f"{where}: n_steps: n_steps * n_envs should be at most {MAX_ROLLOUT_STEPS} (PPO's rollout buffer), "
+            f"got {config.n_steps} * {config.n_envs}"
+        )
     return config.model_dump(exclude_unset=True)

@@ -16,7 +16,6 @@ created. A progress bar counts the members' validated timesteps.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -28,6 +27,7 @@ import yaml
 from astsmc_eval.ensemble import MANIFEST, write_manifest
 from astsmc_eval.io import write_atomic
 from astsmc_train.cli import build, check_out_folder, resolve_params
+from astsmc_train.files import MAX_VALIDATION_BYTES, read_json, read_tail
 
 __all__ = ["member_command", "member_dir", "train_ensemble"]
 
@@ -59,10 +59,11 @@ def member_command(args: argparse.Namespace, seed: int, threads: int, resume: bo
 
 def _validated_timesteps(run: Path) -> int:
     """The last validated timestep of a member's run (0 before its first validation)."""
+    path = run / "validation.json"
     try:
-        curve = json.loads((run / "validation.json").read_text())["curve"]
+        curve = read_json(path, MAX_VALIDATION_BYTES, str(path))["curve"]
         return int(curve[-1]["timesteps"]) if curve else 0
-    except (OSError, ValueError, KeyError, IndexError, TypeError):
+    except (ValueError, KeyError, IndexError, TypeError):
         return 0
 
 
@@ -91,9 +92,9 @@ def train_ensemble(args: argparse.Namespace, command: str) -> Path:
     else:  # the config in full, before the folder exists: the first member's env and model, built
         from astsmc_gym.suites import TRAIN_SEEDS, check_training_seeds
 
-        build(argparse.Namespace(**{**vars(args), "seed": seeds[0], "threads": 1}), params, runs[seeds[0]])
         n_envs = int(params["n_envs"])
         check_training_seeds([TRAIN_SEEDS.start + s * n_envs + i for s in seeds for i in range(n_envs)])
+        build(argparse.Namespace(**{**vars(args), "seed": seeds[0], "threads": 1}), params, runs[seeds[0]])
     out.mkdir(parents=True, exist_ok=True)
     with lock_folder(out):
         if not args.resume:
@@ -143,7 +144,7 @@ def _run_members(
         raise ValueError(f"members of seeds {failed} failed; see {logs} (rerun with --resume to continue them)")
     manifest = write_manifest(out / MANIFEST, [runs[s] / "best_model.zip" for s in seeds], seeds=seeds, command=command)
     for s in seeds:
-        lines = _member_log(out, s).read_text().strip().splitlines()
+        lines = read_tail(_member_log(out, s)).strip().splitlines()
         print(f"seed {s}: {lines[-1] if lines else 'done'}")
     print(f"ensemble of {len(seeds)} members: {manifest}")
     return manifest
