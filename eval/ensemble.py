@@ -173,7 +173,7 @@ class ManifestData(StrictModel):
 
 def read_manifest(path: str | Path) -> list[Path]:
     """The members' model files named by the manifest at ``path``, as absolute paths
-    (relative member paths count from the manifest's folder).
+    (member paths count from the manifest's folder, and must lie inside it).
 
     Raises:
         ValueError: one line naming the manifest, when it is missing, too large, not valid
@@ -186,6 +186,10 @@ def read_manifest(path: str | Path) -> list[Path]:
         raise ValueError(f"{where}: no such file")
     spec = check(ManifestData, read_data_file(p, "ensemble"), where)
     files = [(p.parent / m).resolve() for m in spec.members]
+    home = p.parent.resolve()
+    outside = [m for m, f in zip(spec.members, files, strict=True) if not f.is_relative_to(home)]
+    if outside:  # as write_manifest writes them: a shared manifest cannot reach files elsewhere
+        raise ValueError(f"{where}: members must lie in the manifest's folder {str(home)!r}, got {outside}")
     missing = [m for m, f in zip(spec.members, files, strict=True) if not f.is_file()]
     if missing:
         raise ValueError(f"{where}: member model files missing: {missing}")

@@ -154,8 +154,8 @@ def test_bad_ensemble_arguments(argv, message, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_bad_manifests_are_refused_by_name(ensemble, tmp_path):
-    def manifest(text):
-        p = tmp_path / "ensemble.yml"
+    def manifest(text):  # beside the members (a manifest may name only files in its folder)
+        p = ensemble / "bad-manifest.yml"
         p.write_text(text)
         return p
 
@@ -174,6 +174,8 @@ def test_bad_manifests_are_refused_by_name(ensemble, tmp_path):
         read_manifest(manifest(f"members: [{member}, gone.zip]\n"))
     with pytest.raises(ValueError, match=r"seeds\[0\]: input should be a valid integer"):
         read_manifest(manifest(f"members: [{member}]\nseeds: ['3']\n"))
+    with pytest.raises(ValueError, match=r"members must lie in the manifest's folder .*\['\.\./x/model\.zip'\]"):
+        read_manifest(manifest("members: [../x/model.zip]\n"))
     with pytest.raises(ValueError, match="not valid YAML: nested too deeply"):
         read_manifest(manifest("[" * 100_000))
 
