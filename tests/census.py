@@ -732,6 +732,17 @@ def hostile_texts(good_yaml: str, good_json: str, marker_new: Callable[[], Path]
     return out
 
 
+#: what :func:`special_paths` makes, in its order
+SPECIAL_PATHS = (
+    "a folder",
+    "a symlink to /dev/zero",
+    "a symlink to /dev/null",
+    "a symlink loop",
+    "a dangling symlink",
+    "a missing file",
+)
+
+
 def special_paths(folder: Path, suffix: str) -> list[tuple[str, Path, str]]:
     """(description, path, expectation) of paths that are not regular files."""
     (folder / f"adir{suffix}").mkdir()
@@ -739,14 +750,8 @@ def special_paths(folder: Path, suffix: str) -> list[tuple[str, Path, str]]:
     os.symlink("/dev/null", folder / f"null{suffix}")
     os.symlink(folder / f"loop{suffix}", folder / f"loop{suffix}")
     os.symlink(folder / "missing-target", folder / f"dangling{suffix}")
-    return [
-        ("a folder", folder / f"adir{suffix}", REJECT),
-        ("a symlink to /dev/zero", folder / f"zero{suffix}", REJECT),
-        ("a symlink to /dev/null", folder / f"null{suffix}", REJECT),
-        ("a symlink loop", folder / f"loop{suffix}", REJECT),
-        ("a dangling symlink", folder / f"dangling{suffix}", REJECT),
-        ("a missing file", folder / f"missing{suffix}", REJECT),
-    ]
+    names = ("adir", "zero", "null", "loop", "dangling", "missing")
+    return [(kind, folder / f"{name}{suffix}", REJECT) for kind, name in zip(SPECIAL_PATHS, names, strict=True)]
 
 
 # ============================================================================ fixtures
@@ -1388,16 +1393,7 @@ def suite_cases(rng: random.Random) -> list[Case]:
         cases.append(
             Case("suite", f"suite{suffix}: {desc}", fn, f"suite file bytes: {_short(repr(content[:300]), 400)}")
         )
-    for i, desc in enumerate(
-        [
-            "a folder",
-            "a symlink to /dev/zero",
-            "a symlink to /dev/null",
-            "a symlink loop",
-            "a dangling symlink",
-            "a missing file",
-        ]
-    ):
+    for i, desc in enumerate(SPECIAL_PATHS):
 
         def fn(d: Path, i: int = i) -> Outcome:
             _, p, expect = special_paths(d, ".yaml")[i]
@@ -1542,16 +1538,7 @@ def train_config_cases(rng: random.Random) -> list[Case]:
                 timeout=45,
             )
         )
-    for i, desc in enumerate(
-        [
-            "a folder",
-            "a symlink to /dev/zero",
-            "a symlink to /dev/null",
-            "a symlink loop",
-            "a dangling symlink",
-            "a missing file",
-        ]
-    ):
+    for i, desc in enumerate(SPECIAL_PATHS):
 
         def fn(d: Path, i: int = i) -> Outcome:
             _, p, expect = special_paths(d, ".yml")[i]
@@ -2154,9 +2141,7 @@ def model_file_cases(rng: random.Random) -> list[Case]:
                 sampled="env_kwargs." in desc,
             )
         )
-    for i, desc in enumerate(
-        ["a folder", "a symlink to /dev/zero", "a symlink to /dev/null", "a symlink loop", "a dangling symlink"]
-    ):
+    for i, desc in enumerate(SPECIAL_PATHS[:-1]):  # a missing path cannot be moved into place
 
         def fn(d: Path, i: int = i) -> Outcome:
             (d / "model.zip").write_bytes(FIX.res_zip)

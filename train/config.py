@@ -39,7 +39,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field
 
-from astsmc_gym.schema import Number, StrictModel, check
+from astsmc_gym.schema import NonNegative, Number, Positive, StrictModel, check
 
 __all__ = [
     "MAX_BATCH_SIZE",
@@ -85,8 +85,6 @@ COMMAND_LINE_KEYS = {"seed": "--seed", "device": "(always the CPU)", "tensorboar
 
 PositiveInt = Annotated[int, Field(ge=1)]
 
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 #: rl-baselines3-zoo's linear schedule, "lin_X": from X at the start to 0 at the end
 Schedule = Positive | Annotated[str, Field(pattern=r"^lin_([0-9]*\.?[0-9]+([eE][-+]?[0-9]+)?)$")]
