@@ -273,10 +273,6 @@ def _text_tag(v: Any) -> str | None:
     return "text" if isinstance(v, str) else "mapping" if isinstance(v, dict) else None
 
 
-def _noise_tag(v: Any) -> str | None:
-    return _value_tag(v)
-
-
 class SuiteData(StrictModel):
     """A suite file (:mod:`astsmc_gym.suites`)."""
 
@@ -306,7 +302,7 @@ class SuiteData(StrictModel):
             Annotated[NonNegative, Tag("number")]
             | Annotated[list[NonNegative], Field(min_length=2, max_length=2), Tag("list")],
             Discriminator(
-                _noise_tag,
+                _value_tag,
                 custom_error_type="noise_form",
                 custom_error_message="expected a std, or [angle std in deg, rate std in deg/s]",
             ),
