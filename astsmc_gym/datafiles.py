@@ -2,18 +2,23 @@
 
 A data file is data: YAML is read with ``yaml.safe_load`` (no Python tags), and refused when it
 is larger than :data:`~astsmc_gym.schema.MAX_FILE_BYTES` or uses aliases (``*name``: a few
-hundred bytes of nested aliases expand to billions of entries).
+hundred bytes of nested aliases expand to billions of entries). Every file is read through
+:func:`read_regular`: only a regular file (or a symlink to one) is opened, never a folder, a
+FIFO (which would block the read forever) or a device such as ``/dev/zero``, and at most
+``limit + 1`` bytes are read.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import stat
 from pathlib import Path
 from typing import Any
 
 from astsmc_gym.schema import MAX_FILE_BYTES
 
-__all__ = ["parse_yaml", "read_data_file"]
+__all__ = ["describe", "open_regular", "parse_data", "parse_yaml", "read_data_file", "read_regular"]
 
 
 def read_data_file(path: str | Path, kind: str, *, ordered_pairs: bool = False) -> Any:
@@ -21,28 +26,91 @@ def read_data_file(path: str | Path, kind: str, *, ordered_pairs: bool = False) 
     :func:`parse_yaml` for ``ordered_pairs``).
 
     Raises:
-        ValueError: naming the ``kind`` of file and its path, when it cannot be read or parsed,
-            is larger than :data:`~astsmc_gym.schema.MAX_FILE_BYTES`, or is YAML with aliases.
+        ValueError: naming the ``kind`` of file and its path, when it is not a regular file
+            (a folder, a FIFO, a device), cannot be read or parsed, is larger than
+            :data:`~astsmc_gym.schema.MAX_FILE_BYTES`, or is YAML with aliases.
     """
     p = Path(path)
     where = f"{kind} file {str(p)!r}"
-    try:
-        with p.open("rb") as f:
-            raw = f.read(MAX_FILE_BYTES + 1)
-    except OSError as e:
-        raise ValueError(f"cannot read {where}: {e.strerror}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ValueError(f"{where} is larger than the limit of {MAX_FILE_BYTES} bytes for a data file")
+    raw = read_regular(p, MAX_FILE_BYTES, where)
+    return parse_data(raw, where, json_format=p.suffix.lower() == ".json", ordered_pairs=ordered_pairs)
+
+
+def parse_data(raw: bytes, where: str, *, json_format: bool, ordered_pairs: bool = False) -> Any:
+    """``raw`` (UTF-8) parsed as JSON, or as YAML by :func:`parse_yaml`; errors name ``where``."""
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ValueError(f"{where} is not UTF-8 text ({e.reason} at byte {e.start})") from None
-    if p.suffix.lower() == ".json":
+    if json_format:
         try:
             return json.loads(text)
-        except (json.JSONDecodeError, RecursionError) as e:
+        except json.JSONDecodeError as e:
             raise ValueError(f"{where} is not valid JSON: {e}") from None
+        except RecursionError:
+            raise ValueError(f"{where} is not valid JSON: nested too deeply") from None
     return parse_yaml(text, where, ordered_pairs=ordered_pairs)
+
+
+def describe(path: Path) -> str | None:
+    """What ``path`` is: ``"file"`` (a regular file, or a symlink to one), ``"folder"``, None
+    when there is nothing there, or what else it is ("a FIFO", "a device", "a dangling
+    symlink", ...).
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return "a dangling symlink" if os.path.islink(path) else None
+    except OSError as e:  # a symlink loop, a name too long, no permission
+        return f"unreadable ({e.strerror})"
+    if stat.S_ISREG(mode):
+        return "file"
+    if stat.S_ISDIR(mode):
+        return "folder"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def open_regular(path: Path, where: str) -> int:
+    """A read-only descriptor of the regular file ``path`` (checked before and after opening:
+    ``O_NONBLOCK`` keeps a FIFO swapped in between from blocking the open).
+    """
+    kind = describe(path)
+    if kind != "file":
+        what = {None: "missing", "folder": "a folder"}.get(kind, kind)
+        raise ValueError(f"{where}: {what}; expected a regular file")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as e:
+        raise ValueError(f"{where}: cannot read ({e.strerror})") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise ValueError(f"{where}: not a regular file")
+    return fd
+
+
+def read_regular(path: Path, limit: int, where: str) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them.
+
+    Raises:
+        ValueError: one line naming ``where``, when ``path`` is missing, is not a regular file,
+            cannot be read or is larger than ``limit`` bytes.
+    """
+    fd = open_regular(path, where)
+    try:
+        with os.fdopen(fd, "rb") as f:
+            raw = f.read(limit + 1)
+    except OSError as e:
+        raise ValueError(f"{where}: cannot read ({e.strerror})") from None
+    if len(raw) > limit:
+        raise ValueError(f"{where}: larger than the limit of {limit} bytes")
+    return raw
 
 
 #: the one Python tag :func:`parse_yaml` reads with ``ordered_pairs``: rl_zoo3 saves a run's

@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 import re
 import resource
 import subprocess
@@ -308,3 +309,15 @@ def test_analysis_command_lines_fail_in_one_line(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("astsmc-analysis") and "\n" not in err
+
+
+def test_a_fifo_or_device_given_as_a_data_file_is_refused_without_blocking(tmp_path):
+    """A FIFO would block the read forever; /dev/zero would be read up to the limit."""
+    fifo = tmp_path / "suite.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match=r"suite file '.*suite\.yaml': a FIFO; expected a regular file"):
+        load_suite(fifo)
+    zero = tmp_path / "zero.yaml"
+    zero.symlink_to("/dev/zero")
+    with pytest.raises(ValueError, match="a device; expected a regular file"):
+        read_data_file(zero, "scenario")
