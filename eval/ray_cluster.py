@@ -1,0 +1,124 @@
+"""Where the project's parallel work runs: Ray, on this machine or on a cluster by address.
+
+``astsmc-tune`` (its trials) and ``astsmc-train --seeds`` (its members) both run on Ray. By
+default :func:`ray_session` starts Ray on this machine with ``workers`` CPUs (default: all of
+its cores); ``--address ADDRESS`` or the ``RAY_ADDRESS`` environment variable joins a running
+cluster instead (``ray start --head`` on one node, ``ray start --address HEAD:6379`` on the
+others; docs/leaderboard.md), and nothing else changes for the user. Each task or trial asks
+for one CPU, and sets one BLAS and one torch thread where it runs (:func:`one_thread`).
+
+Ray is the ``scale`` extra (``pip install 'astsmc-gym[scale]'``); without it, the commands that
+need it say so in one line.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import re
+from collections.abc import Iterator
+from typing import Any
+
+__all__ = ["SCALE_EXTRA_HINT", "check_address", "one_thread", "ray_session", "require_ray"]
+
+SCALE_EXTRA_HINT = "pip install 'astsmc-gym[scale]' (ray[tune], optuna)"
+#: host:port, ray://host:port or auto: what ``ray.init(address=...)`` accepts
+_ADDRESS = re.compile(r"^(auto|local|(ray://)?[A-Za-z0-9_.\-\[\]:]+:[0-9]{1,5})$")
+
+
+def require_ray() -> Any:
+    """``import ray``, or a one-line ``ValueError`` naming the extra to install."""
+    try:
+        import ray
+    except ImportError:
+        raise ValueError(f"this command runs on Ray: {SCALE_EXTRA_HINT}") from None
+    return ray
+
+
+def check_address(address: str | None) -> str | None:
+    """The cluster to join: ``address``, else ``RAY_ADDRESS``, else None (start Ray here).
+
+    Raises:
+        ValueError: one line naming the value when it is not ``host:port``,
+            ``ray://host:port``, ``auto`` or ``local``.
+    """
+    where = "--address"
+    if address is None:
+        address, where = os.environ.get("RAY_ADDRESS") or None, "RAY_ADDRESS"
+    if address is None:
+        return None
+    if not _ADDRESS.match(address) or len(address) > 300:
+        raise ValueError(
+            f"{where}: expected host:port, ray://host:port, auto or local (a running Ray cluster), got {address!r}"
+        )
+    return address
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """Ray, started for the ``with`` block and shut down after it; yields the ``ray`` module.
+
+    Args:
+        address: a running cluster to join (see :func:`check_address`); None: ``RAY_ADDRESS``,
+            else a local Ray with ``workers`` CPUs.
+        workers: CPUs of a local Ray (default: the machine's cores); ignored on a cluster, whose
+            nodes bring their own.
+
+    A Ray already started in this process (a test, a notebook) is used as it is and left
+    running. A cluster that cannot be reached is a one-line ``ValueError`` naming the address.
+    """
+    ray = require_ray()
+    if ray.is_initialized():
+        yield ray
+        return
+    address = check_address(address)
+    quiet = {"include_dashboard": False, "log_to_driver": False, "logging_level": logging.ERROR}
+    # the driver's own logs (Tune's tables, Ray's banners) stay off the terminal
+    os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
+    os.environ.setdefault("RAY_DEDUP_LOGS", "0")
+    if address not in (None, "local", "auto"):
+        _probe(address)
+    try:
+        if address is None or address == "local":
+            ray.init(num_cpus=workers or os.cpu_count() or 1, **quiet)
+        else:
+            ray.init(address=address, logging_level=logging.ERROR, log_to_driver=False)
+    except (ConnectionError, RuntimeError, ValueError, TimeoutError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ValueError(f"cannot start or reach Ray at {address or 'this machine'!r}: {first}") from None
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+
+
+def _probe(address: str, timeout: float = 5.0) -> None:
+    """A one-line ``ValueError`` unless a TCP connection to ``address``'s host and port opens
+    within ``timeout`` [s] (``ray.init`` itself retries an unreachable head for minutes).
+    """
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except (OSError, ValueError) as e:
+        raise ValueError(
+            f"--address/RAY_ADDRESS: no Ray cluster answers at {address!r} ({e}); start one with "
+            "'ray start --head' on its head node"
+        ) from None
+
+
+def one_thread() -> None:
+    """Where a task or trial runs: one BLAS thread and, if torch is loaded, one torch thread
+    (oversubscribed threads cost an order of magnitude on a shared 2-core machine).
+    """
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import sys
+
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
