@@ -26,7 +26,21 @@ TINY = {
 
 
 @pytest.fixture(scope="module")
-def ensemble(tmp_path_factory):
+def local_ray():
+    """One local Ray for this module's ensembles (``ray_session`` reuses it; starting Ray
+    costs seconds).
+    """
+    ray = pytest.importorskip("ray")
+    if ray.is_initialized():
+        yield ray
+        return
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
+def ensemble(tmp_path_factory, local_ray):
     tmp = tmp_path_factory.mktemp("ensemble")
     cfg = tmp / "tiny.yml"
     cfg.write_text(yaml.safe_dump(TINY))
@@ -90,7 +104,8 @@ def test_an_ensemble_run_trains_one_member_per_seed(ensemble):
         run = ensemble / f"seed_{s}"
         assert yaml.safe_load((run / "args.yml").read_text())["seed"] == s
         assert yaml.safe_load((run / "config.yml").read_text())["n_timesteps"] == 600
-        assert "env-steps/s" in (ensemble / f"seed_{s}.log").read_text()
+        log = (ensemble / f"seed_{s}.log").read_text()
+        assert log.startswith("astsmc-train: Ray worker pid ") and "env-steps/s" in log  # a Ray task's output
     # the members saw different episodes and seeds: different weights
     w3 = (ensemble / "seed_3" / "final_model.zip").read_bytes()
     assert w3 != (ensemble / "seed_4" / "final_model.zip").read_bytes()
@@ -111,7 +126,7 @@ def test_the_ensemble_acts_with_the_mean_of_its_members(ensemble):
 
 
 @pytest.mark.slow
-def test_resume_continues_only_the_unfinished_members(ensemble, tmp_path):
+def test_resume_continues_only_the_unfinished_members(ensemble, local_ray, tmp_path):
     run = tmp_path / "ens"
     shutil.copytree(ensemble, run)
     (run / "ensemble.yml").unlink()
@@ -127,7 +142,7 @@ def test_resume_continues_only_the_unfinished_members(ensemble, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_failed_member_is_named_and_no_manifest_is_written(ensemble, tmp_path, capsys):
+def test_a_failed_member_is_named_and_no_manifest_is_written(ensemble, local_ray, tmp_path, capsys):
     run = tmp_path / "ens"
     shutil.copytree(ensemble, run)
     (run / "ensemble.yml").unlink()

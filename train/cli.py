@@ -1,7 +1,7 @@
 """``astsmc-train``: train a residual agent on ThreeDofArmResidual-v0 with stable-baselines3.
 
     astsmc-train --algo sac --seed 0 --threads 1 --out runs/residual-sac [--config FILE] [--resume]
-    astsmc-train --algo sac --seeds 0 1 --out runs/residual-sac     # an ensemble (astsmc_train.ensemble)
+    astsmc-train --algo sac --seeds 0 1 --out runs/residual-sac     # an ensemble, on Ray (astsmc_train.ensemble)
 
 Hyperparameters come from ``train/hyperparams/{algo}.yml`` (rl-baselines3-zoo's layout, keyed
 by env id), overridden by ``--config FILE`` (a YAML mapping of the same keys) and by the
@@ -48,7 +48,7 @@ HYPERPARAMS = Path(__file__).with_name("hyperparams")
 EXTRA_KEYS = ("n_timesteps", "policy", "n_envs", *PROJECT_KEYS)
 ALGOS = ("sac", "td3", "ppo")
 MAX_THREADS = 256  #: --threads: torch threads of one run (torch hangs, then crashes, at 10**6)
-MAX_JOBS = 256  #: --jobs: ensemble members trained at once (a process each)
+MAX_JOBS = 256  #: --jobs: ensemble members trained at once (a Ray task each)
 MAX_TIMESTEPS = MAX_BUDGET  #: --timesteps: the budget's limit, as n_timesteps in a config
 
 
@@ -487,12 +487,20 @@ def parser() -> Parser:
         "--seeds",
         type=int,
         nargs="+",
-        help="train an ensemble: one member per seed, side by side (astsmc_train.ensemble)",
+        help="train an ensemble: one member per seed, side by side, each a Ray task with one CPU and one "
+        "torch thread (astsmc_train.ensemble; needs the scale extra)",
     )
     p.add_argument(
         "--jobs",
         type=bounded_int(1, MAX_JOBS),
-        help=f"with --seeds: members trained at once (default: one per core; at most {MAX_JOBS})",
+        help="with --seeds: members trained at once (default: every CPU Ray has; a local Ray gets --jobs "
+        f"CPUs, default its cores; at most {MAX_JOBS})",
+    )
+    p.add_argument(
+        "--address",
+        help="with --seeds: the running Ray cluster to train on (host:port, ray://host:port or auto; default "
+        "RAY_ADDRESS, else Ray on this machine); --out and --config must be on a filesystem every node "
+        "mounts at the same path",
     )
     p.add_argument("--out", required=True, help="the run's folder")
     p.add_argument("--config", help="YAML file of hyperparameters overriding train/hyperparams/ALGO.yml")
@@ -525,6 +533,10 @@ def _main(args: argparse.Namespace, command: str) -> int:
         if saved.get("seeds"):
             for key in ("algo", "seeds", "no_base", "timesteps", "config"):
                 setattr(args, key, saved.get(key, getattr(args, key)))
+    if args.address is not None and args.seeds is None:
+        raise ValueError(
+            f"--address: only an ensemble (--seeds) trains on Ray; a single run trains here, got {args.address!r}"
+        )
     if args.seeds is not None:
         from astsmc_train.ensemble import train_ensemble
 

@@ -1,35 +1,51 @@
-"""``astsmc-train --seeds S1 S2 ...``: an ensemble, one training per seed, run side by side.
+"""``astsmc-train --seeds S1 S2 ...``: an ensemble, one training per seed, run side by side on Ray.
 
-Each member is an ordinary run of ``astsmc-train`` (``python -m astsmc_train ... --seed S --out
-OUT/seed_S``) in its own process, with the same algorithm, configuration, budget and flags;
-at most ``--jobs`` run at once (default: one per core), each with ``--threads / jobs`` torch
-threads. A member's output goes to ``OUT/seed_S.log``. When every member has finished,
-``OUT/ensemble.yml`` (:mod:`astsmc_eval.ensemble`) lists their ``best_model.zip``: as a policy the
-ensemble acts with the mean of the members' deterministic actions. ``--resume`` continues
-every member that has not finished (from its last checkpoint, or from scratch if it had none)
-and leaves finished ones alone; on a finished ensemble it does nothing. The ensemble's folder
-has one writer (``OUT/.lock``, held for the whole run; each member locks its own folder), and
-its config is checked in full (one member's env and model are built) before the folder is
-created. A progress bar counts the members' validated timesteps.
+Each member is an ordinary run of ``astsmc-train`` (``astsmc-train ... --seed S --out
+OUT/seed_S --threads 1``, :func:`member_argv`), trained as a Ray task that asks for one CPU and
+sets one BLAS and one torch thread (:func:`astsmc_eval.ray_cluster.one_thread`), in a worker
+process of its own, with the same algorithm, configuration, budget and flags. Ray runs on this
+machine with its cores (``--jobs N``: with N CPUs), or on a running cluster named by
+``--address`` or ``RAY_ADDRESS`` (:func:`astsmc_eval.ray_cluster.ray_session`); on a cluster
+``OUT`` (and ``--config``) must be on a filesystem that every node mounts at the same path, and
+every node needs this package installed. At most ``--jobs`` members run at once (default: every
+CPU Ray has). A member's output (its file descriptors 1 and 2, so C-level output too) goes to
+``OUT/seed_S.log``, whose first line names the Ray worker's pid and host. When every member has
+finished, ``OUT/ensemble.yml`` (:mod:`astsmc_eval.ensemble`) lists their ``best_model.zip``:
+as a policy the ensemble acts with the mean of the members' deterministic actions.
+
+An interrupted ensemble (Ctrl-C, SIGTERM) cancels its running members (their workers are
+killed, as a SIGKILL leaves a run); a member that fails, or whose worker dies, is named with
+its log, and no manifest is written. ``--resume`` continues every member that has not finished
+(from its last checkpoint, or from scratch if it had none) and leaves finished ones alone; on
+a finished ensemble it does nothing. The ensemble's folder has one writer (``OUT/.lock``, held
+for the whole run; each member locks its own folder), and its config is checked in full (one
+member's env and model are built) before the folder is created. A progress bar counts the
+members' validated timesteps.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import subprocess
+import socket
 import sys
-import time
 from pathlib import Path
+from typing import Any
 
 import yaml
 
 from astsmc_eval.ensemble import MANIFEST, write_manifest
-from astsmc_eval.io import write_atomic
+from astsmc_eval.io import sigterm_raises, write_atomic
+from astsmc_eval.ray_cluster import check_address, ray_session, require_ray
 from astsmc_train.cli import build, check_out_folder, resolve_params
 from astsmc_train.files import MAX_VALIDATION_BYTES, read_json, read_tail
 
-__all__ = ["member_command", "member_dir", "train_ensemble"]
+__all__ = ["member_argv", "member_dir", "train_ensemble"]
+
+#: how long an interrupted ensemble waits for Ray to report its cancelled members [s]
+CANCEL_WAIT = 30.0
+#: how often the progress bar reads the members' validation curves [s]
+POLL = 1.0
 
 
 def member_dir(out: str | Path, seed: int) -> Path:
@@ -42,19 +58,56 @@ def _member_log(out: Path, seed: int) -> Path:
     return out / f"seed_{seed}.log"
 
 
-def member_command(args: argparse.Namespace, seed: int, threads: int, resume: bool) -> list[str]:
-    """The command line of the member of seed ``seed`` (``python -m astsmc_train ...``)."""
-    cmd = [sys.executable, "-m", "astsmc_train", "--algo", args.algo, "--seed", str(seed)]
-    cmd += ["--out", str(member_dir(args.out, seed)), "--threads", str(threads), "--no-progress"]
+def member_argv(args: argparse.Namespace, seed: int, resume: bool) -> list[str]:
+    """The arguments of the member of seed ``seed``: ``astsmc-train ARGV`` trains it alone.
+
+    Its folder and ``--config`` are absolute paths: a Ray worker (on a cluster, on another
+    node) does not share the driver's working folder.
+    """
+    argv = ["--algo", args.algo, "--seed", str(seed), "--out", str(member_dir(Path(args.out).resolve(), seed))]
+    argv += ["--threads", "1", "--no-progress"]
     if args.timesteps is not None:
-        cmd += ["--timesteps", str(args.timesteps)]
+        argv += ["--timesteps", str(args.timesteps)]
     if args.config:
-        cmd += ["--config", str(Path(args.config).resolve())]
+        argv += ["--config", str(Path(args.config).resolve())]
     if args.no_base:
-        cmd.append("--no-base")
+        argv.append("--no-base")
     if resume:
-        cmd.append("--resume")
-    return cmd
+        argv.append("--resume")
+    return argv
+
+
+def _train_member(argv: list[str], log: str) -> int:
+    """The Ray task of one member: ``astsmc_train.cli.main(argv)`` in this worker, with one
+    thread, its output appended to ``log``; returns its exit status.
+
+    Both file descriptors 1 and 2 (C-level output) and ``sys.stdout``/``sys.stderr`` (which
+    Ray wraps) go to ``log`` for the task, and are restored afterwards.
+    """
+    from astsmc_eval.ray_cluster import one_thread
+    from astsmc_train.cli import main
+
+    one_thread()
+    with open(log, "ab") as f:
+        streams = sys.stdout, sys.stderr
+        for stream in streams:
+            stream.flush()
+        saved = os.dup(1), os.dup(2)
+        text = open(f.fileno(), "w", encoding="utf-8", errors="replace", buffering=1, closefd=False)
+        try:
+            os.dup2(f.fileno(), 1)
+            os.dup2(f.fileno(), 2)
+            sys.stdout = sys.stderr = text
+            print(f"astsmc-train: Ray worker pid {os.getpid()} on {socket.gethostname()}")
+            return main(argv)
+        finally:
+            text.flush()
+            sys.stdout, sys.stderr = streams
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+            text.close()
 
 
 def _validated_timesteps(run: Path) -> int:
@@ -68,14 +121,19 @@ def _validated_timesteps(run: Path) -> int:
 
 
 def train_ensemble(args: argparse.Namespace, command: str) -> Path:
-    """Train (or resume) one member per seed of ``args.seeds``; returns the ensemble's manifest.
+    """Train (or resume) one member per seed of ``args.seeds`` on Ray; returns the ensemble's
+    manifest.
 
     Raises:
-        ValueError: a bad configuration (before anything is written), an ``--out`` that holds
-            another run, or members that failed (naming their seeds and logs).
+        ValueError: without Ray, for a bad ``--address``/``RAY_ADDRESS`` or a cluster that
+            does not answer, a bad configuration (all before anything is written), an
+            ``--out`` that holds another run, or members that failed (naming their seeds and
+            logs).
     """
     from astsmc_train.checkpoints import lock_folder
 
+    require_ray()  # one line naming the extra, before anything else
+    address = check_address(getattr(args, "address", None))
     seeds = list(dict.fromkeys(args.seeds))
     if len(seeds) != len(args.seeds):
         raise ValueError(f"--seeds: expected distinct seeds, got {args.seeds}")
@@ -95,51 +153,51 @@ def train_ensemble(args: argparse.Namespace, command: str) -> Path:
         n_envs = int(params["n_envs"])
         check_training_seeds([TRAIN_SEEDS.start + s * n_envs + i for s in seeds for i in range(n_envs)])
         build(argparse.Namespace(**{**vars(args), "seed": seeds[0], "threads": 1}), params, runs[seeds[0]])
-    out.mkdir(parents=True, exist_ok=True)
-    with lock_folder(out):
-        if not args.resume:
-            check_out_folder(out, False)  # again, now that no one else can write to it
-            write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
-            write_atomic(out / "command.txt", command + "\n")
-        return _run_members(args, command, out, seeds, runs, int(params["n_timesteps"]))
+    with ray_session(address, args.jobs) as ray, sigterm_raises():  # a cluster that does not answer: no folder
+        out.mkdir(parents=True, exist_ok=True)
+        with lock_folder(out):
+            if not args.resume:
+                check_out_folder(out, False)  # again, now that no one else can write to it
+                write_atomic(out / "args.yml", yaml.safe_dump(vars(args), sort_keys=True))
+                write_atomic(out / "command.txt", command + "\n")
+            return _run_members(ray, args, command, out, seeds, runs, int(params["n_timesteps"]))
 
 
 def _run_members(
-    args: argparse.Namespace, command: str, out: Path, seeds: list[int], runs: dict[int, Path], total: int
+    ray: Any, args: argparse.Namespace, command: str, out: Path, seeds: list[int], runs: dict[int, Path], total: int
 ) -> Path:
-    """Run the members that have not finished, at most ``--jobs`` at once, then write the
-    manifest; ``total`` is each member's budget [SB3 timesteps].
+    """Run the members that have not finished as Ray tasks, at most ``--jobs`` at once, then
+    write the manifest; ``total`` is each member's budget [SB3 timesteps].
     """
     from tqdm import tqdm
 
-    jobs = max(1, min(args.jobs or os.cpu_count() or 1, len(seeds)))
-    threads = max(1, args.threads // jobs)
+    jobs = max(1, min(args.jobs or int(ray.cluster_resources().get("CPU", 1)), len(seeds)))
+    task = ray.remote(num_cpus=1, max_retries=0, max_calls=1)(_train_member)  # a fresh worker per member
     todo = [s for s in seeds if not (runs[s] / "final_model.zip").is_file()]
-    running: dict[int, subprocess.Popen[bytes]] = {}
+    running: dict[Any, int] = {}  # Ray object ref -> seed
     failed: list[int] = []
     bar = tqdm(total=total * len(seeds), unit="step", desc=f"{len(seeds)} members", disable=args.no_progress)
     try:
         while todo or running:
             while todo and len(running) < jobs:
                 s = todo.pop(0)
-                cmd = member_command(args, s, threads, resume=(runs[s] / "config.yml").is_file())
-                with open(_member_log(out, s), "ab") as log:
-                    running[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-            time.sleep(0.5)
-            for s, proc in list(running.items()):
-                if proc.poll() is not None:
-                    del running[s]
-                    if proc.returncode != 0:
-                        failed.append(s)
+                argv = member_argv(args, s, resume=(runs[s] / "config.yml").is_file())
+                running[task.remote(argv, str(_member_log(out, s).resolve()))] = s
+            done, _ = ray.wait(list(running), num_returns=1, timeout=POLL)
+            for ref in done:
+                s = running.pop(ref)
+                if not _succeeded(ray, ref, _member_log(out, s)):
+                    failed.append(s)
             bar.n = sum(min(total, _validated_timesteps(r)) for r in runs.values())
             bar.refresh()
     finally:  # an interrupted ensemble stops its members; --resume continues them
-        for proc in running.values():
-            proc.terminate()
-        for proc in running.values():
-            proc.wait()
+        for ref in running:
+            ray.cancel(ref, force=True)
+        if running:
+            ray.wait(list(running), num_returns=len(running), timeout=CANCEL_WAIT)
         bar.close()
     if failed:
+        failed = [s for s in seeds if s in failed]
         logs = ", ".join(str(_member_log(out, s)) for s in failed)
         raise ValueError(f"members of seeds {failed} failed; see {logs} (rerun with --resume to continue them)")
     manifest = write_manifest(out / MANIFEST, [runs[s] / "best_model.zip" for s in seeds], seeds=seeds, command=command)
@@ -148,3 +206,17 @@ def _run_members(
         print(f"seed {s}: {lines[-1] if lines else 'done'}")
     print(f"ensemble of {len(seeds)} members: {manifest}")
     return manifest
+
+
+def _succeeded(ray: Any, ref: Any, log: Path) -> bool:
+    """Whether the finished member task ``ref`` returned exit status 0. A task that raised or
+    whose worker died (``WorkerCrashedError``, a killed process, a lost node) has the reason
+    appended to its ``log``.
+    """
+    try:
+        status = ray.get(ref)
+    except ray.exceptions.RayError as e:
+        with open(log, "a", encoding="utf-8") as f:
+            f.write(f"astsmc-train: the member's Ray task failed: {type(e).__name__}: {e}\n")
+        return False
+    return status == 0
