@@ -12,8 +12,6 @@ the bandwidths :data:`PID_BANDWIDTH`, which :func:`pid_bandwidth` chose; the pro
 
 from __future__ import annotations
 
-import importlib.resources
-import json
 from typing import Any
 
 import numpy as np
@@ -30,11 +28,7 @@ __all__ = [
     "ZeroPolicy",
     "pid_bandwidth",
     "pid_gains",
-    "tuned_pid_gains",
 ]
-
-#: the shipped tuned PID's gains: package data written by ``astsmc-tune pid ... --write-gains``
-TUNED_PID_FILE = "pid-tuned.json"
 
 
 # ---------------------------------------------------------------------------- PID design
@@ -91,41 +85,6 @@ def pid_bandwidth(step: float, u_peak: Any, a: Any = A, b: Any = B_NOMINAL) -> n
 PID_BANDWIDTH = np.array([10.0, 8.0, 55.0])
 #: default PID gains, pid_gains(PID_BANDWIDTH) on the nominal plant
 PID_GAINS = pid_gains(PID_BANDWIDTH)
-
-
-def tuned_pid_gains(suite: str | None = None) -> dict[str, np.ndarray]:
-    """The gains of the shipped ``pid-tuned`` row [V/deg, V/(deg s), V s/deg], read as plain
-    JSON from this package's ``tuned/`` folder (``astsmc-tune`` wrote it; its ``command`` key
-    says how, docs/leaderboard.md with which budget): ``pid-tuned-SUITE.json``, tuned on the
-    validation twin of test suite ``suite``, when there is one, else ``pid-tuned.json``, tuned
-    on all four validation twins at once (for the paper's suites and any other).
-
-    Raises:
-        ValueError: naming the file, when it is missing, not JSON, or its gains are not three
-            finite non-negative numbers each (kp positive).
-    """
-    folder = importlib.resources.files("astsmc_baselines").joinpath("tuned")
-    name = (
-        f"pid-tuned-{suite}.json" if suite and folder.joinpath(f"pid-tuned-{suite}.json").is_file() else TUNED_PID_FILE
-    )
-    path = folder.joinpath(name)
-    where = f"tuned gains {name!r}"
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as e:
-        raise ValueError(f"{where}: cannot read it as JSON ({e})") from None
-    if not isinstance(data, dict) or data.get("method") not in ("pid", "pid-bandwidth"):
-        raise ValueError(f"{where}: expected a JSON object with method 'pid' or 'pid-bandwidth'")
-    try:
-        if data["method"] == "pid-bandwidth":  # bandwidths w [rad/s], placed as pid_gains does
-            return pid_gains(data["w"])
-        return {
-            "kp": check_gain("kp", data["kp"]),
-            "ki": check_gain("ki", data["ki"], allow_zero=True),
-            "kd": check_gain("kd", data["kd"], allow_zero=True),
-        }
-    except KeyError as e:
-        raise ValueError(f"{where}: missing {e}") from None
 
 
 class PID(BatchedPolicy):
@@ -185,7 +144,7 @@ class PID(BatchedPolicy):
 
     (on a step reference theta_ref_d = theta_ref_dd = 0 between jumps, so only the c term
     differs from the plain law there). This is the classical servo a tuned PID is compared as
-    (``pid-tuned``, gains from :func:`tuned_pid_gains`).
+    (``pid-tuned``, gains from :mod:`astsmc_baselines.tuned_gains`).
 
     Args:
         kp: proportional gain [V/deg] (> 0).

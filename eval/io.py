@@ -7,7 +7,8 @@ leaves a half-written result, a mix of old and new files, or a stray temporary f
 * :func:`sigterm_raises`: SIGTERM raises :class:`Terminated` (a ``KeyboardInterrupt``), so the
   clean-ups above run on ``kill`` as they do on Ctrl-C;
 * :func:`check_writable`, :func:`check_out_dir`, :func:`check_swap_dir`, :func:`check_block`:
-  the checks a command makes of its output paths before it does any work.
+  the checks a command makes of its output paths before it does any work;
+* :func:`lock_folder`: a run folder's one writer (``OUT/.lock``).
 """
 
 from __future__ import annotations
@@ -27,12 +28,16 @@ from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import Any
 
+from filelock import FileLock, Timeout
+
 __all__ = [
+    "LOCK_NAME",
     "Terminated",
     "check_block",
     "check_out_dir",
     "check_swap_dir",
     "check_writable",
+    "lock_folder",
     "read_block",
     "replace_block",
     "sigterm_raises",
@@ -41,6 +46,8 @@ __all__ = [
     "write_json_atomic",
     "write_with",
 ]
+
+LOCK_NAME = ".lock"  #: a run folder's lock file (filelock)
 
 #: the signals deferred while a clean-up or a swap must not be cut short
 _DEFERRED = (signal.SIGINT, signal.SIGTERM)
@@ -382,3 +389,21 @@ def write_folder_atomic(path: str | Path, writer: Callable[[Path], None]) -> Pat
         with _signals_deferred():
             _remove(tmp)
     return given
+
+
+def lock_folder(out: Path, command: str) -> FileLock:
+    """Take ``out/.lock`` (:data:`LOCK_NAME`, the folder must exist) for this process, without
+    waiting; release it (``with`` or ``.release()``) when done.
+
+    Raises:
+        ValueError: one line naming the folder, when another process (of ``command``) holds it.
+    """
+    lock = FileLock(str(Path(out) / LOCK_NAME), timeout=0)
+    try:
+        lock.acquire()
+    except Timeout:
+        raise ValueError(
+            f"--out: {str(out)!r} is in use by another {command} (lock {Path(out) / LOCK_NAME}); "
+            "wait for it or choose another folder"
+        ) from None
+    return lock

@@ -17,6 +17,10 @@ A policy spec is
   (:mod:`astsmc_eval.ensemble`);
 * the shipped residual models by name (package data of this package, ``shipped/NAME/``,
   found with :mod:`importlib.resources`), e.g. ``residual-sac``;
+* ``tuned:PATH.json``: a gains file written by ``astsmc-tune`` (its ``best.json``), the
+  controller it names with the tuned gains (:mod:`astsmc_baselines.tuned_gains`; plain JSON,
+  nothing executed); it goes by its folder's name (``tuned:out/tune-dob/best.json`` is
+  ``tune-dob``);
 * ``module:attribute``: any importable object with ``predict`` (or a class or factory that
   returns one; it is called with ``dt=`` when it accepts it). The module is found as
   ``python -m`` would find it: the current folder comes first on ``sys.path`` for the import.
@@ -39,11 +43,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from astsmc_baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy, tuned_pid_gains
+from astsmc_baselines.classical import PID, BoundaryLayerSMC, ZeroPolicy
 from astsmc_baselines.dob import DOBServo
 from astsmc_baselines.oracle import OracleServo
 from astsmc_baselines.residual import astsmc_base
 from astsmc_baselines.smc import ASTSMC, KAPPA_RAD, STSMC
+from astsmc_baselines.tuned_gains import read_gains, shipped_gains, tuned_policy
 from astsmc_eval.ensemble import MANIFEST, MeanAgent, manifest_path, read_manifest
 from astsmc_eval.models import load_sb3_policy
 from astsmc_gym.params import DT
@@ -71,7 +76,7 @@ BUILTIN: dict[str, Callable[[float, str | None], BatchedPolicy]] = {
     "astsmc-equal-slope": lambda dt, suite=None: ASTSMC(n=STSMC().slope, dt=dt),
     "astsmc-slow-adaptation": lambda dt, suite=None: ASTSMC(kappa=KAPPA_RAD, dt=dt),
     "pid-conservative": lambda dt, suite=None: PID(dt=dt),
-    "pid-tuned": lambda dt, suite=None: PID(**tuned_pid_gains(suite), feedforward=True, dt=dt),
+    "pid-tuned": lambda dt, suite=None: tuned_policy(shipped_gains("pid-tuned", suite), dt=dt),
     "smc": lambda dt, suite=None: BoundaryLayerSMC(dt=dt),
     "zero": lambda dt, suite=None: ZeroPolicy(dt=dt),
     "dob": lambda dt, suite=None: DOBServo(dt=dt),
@@ -105,13 +110,15 @@ def _check_spec(spec: Any) -> str:
 
 
 def _model_path(spec: str) -> tuple[str, str, str | None] | None:
-    """``(kind, path, algo)`` of a model spec (``sb3:`` or ``residual:``, a shipped name as
-    ``residual:``), None for any other spec.
+    """``(kind, path, algo)`` of a model or gains-file spec (``sb3:``, ``residual:`` or
+    ``tuned:``, a shipped name as ``residual:``), None for any other spec.
     """
     if spec in shipped_models():
         return "residual", str(shipped_models()[spec]), None
     if spec.startswith("residual:"):
         return "residual", spec[len("residual:") :], None
+    if spec.startswith("tuned:"):
+        return "tuned", spec[len("tuned:") :], None
     if spec.startswith("sb3:"):
         rest = spec[4:]
         path, _, algo = rest.partition(".zip:")
@@ -120,7 +127,7 @@ def _model_path(spec: str) -> tuple[str, str, str | None] | None:
 
 
 #: a model file of these names (without .zip / .yml) goes by its folder's name
-GENERIC_FILES = frozenset({"model", "best_model", "final_model", Path(MANIFEST).stem})
+GENERIC_FILES = frozenset({"model", "best_model", "final_model", Path(MANIFEST).stem, "best"})
 #: folders whose name says little alone, labelled with their parent's too: an ensemble's member
 #: (``seed_N``, astsmc-train) and an rl-zoo run (``ENV-vN_K``)
 _BARE_FOLDER = re.compile(r"seed_\d+|.+-v\d+_\d+")
@@ -138,7 +145,7 @@ def _label_chain(spec: str) -> tuple[list[str], int, str] | None:
     if not parts:
         return None
     stem = parts[-1]
-    for suffix in (".zip", ".yml", ".yaml"):
+    for suffix in (".zip", ".yml", ".yaml", ".json"):
         stem = stem.removesuffix(suffix) if stem.lower().endswith(suffix) else stem
     parts[-1] = stem
     zoo = len(parts) > 1 and re.fullmatch(re.escape(stem) + r"_\d+", parts[-2]) is not None  # ENV/ENV_K/ENV.zip
@@ -356,6 +363,8 @@ def make_policy(spec: str, dt: float = DT, suite: str | None = None) -> Any:
     model = _model_path(spec)
     if model is not None:
         kind, path, algo = model
+        if kind == "tuned":
+            return tuned_policy(read_gains(path), dt=dt)
         return load_residual_agent(path, dt) if kind == "residual" else load_sb3_policy(path, algo)
     if ":" in spec:
         module_name, _, attr = spec.partition(":")
@@ -381,5 +390,5 @@ def make_policy(spec: str, dt: float = DT, suite: str | None = None) -> Any:
         return obj
     raise ValueError(
         f"unknown policy {spec!r}; valid policies are {[*BUILTIN, *shipped_models()]}, sb3:PATH.zip[:ALGO], "
-        "residual:PATH.zip, residual:PATH/ensemble.yml or module:attribute"
+        "residual:PATH.zip, residual:PATH/ensemble.yml, tuned:PATH.json or module:attribute"
     )

@@ -42,10 +42,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from filelock import FileLock, Timeout
+from filelock import FileLock
 from stable_baselines3.common.callbacks import BaseCallback
 
-from astsmc_eval.io import write_json_atomic, write_with
+from astsmc_eval.io import LOCK_NAME, write_json_atomic, write_with
+from astsmc_eval.io import lock_folder as _lock_folder
 from astsmc_eval.models import check_zip
 from astsmc_train.callbacks import ValidationCallback, check_validation_state
 from astsmc_train.files import MAX_VALIDATION_BYTES, describe, read_json
@@ -66,7 +67,6 @@ __all__ = [
 ]
 
 FORMAT = 1  #: the version of the sidecar's layout
-LOCK_NAME = ".lock"  #: the lock file of a run folder's writer
 #: the replay buffer's arrays a checkpoint keeps (those the buffer has)
 BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 #: the largest sidecar [bytes] (its validation curve is a few hundred bytes a point)
@@ -78,20 +78,12 @@ _SIDECAR = re.compile(r"model_(\d+)_steps\.json")
 
 
 def lock_folder(out: Path) -> FileLock:
-    """Take ``out/.lock`` for this process (the folder must exist); release it when done.
+    """Take ``out/.lock`` for this process (:func:`astsmc_eval.io.lock_folder`).
 
     Raises:
         ValueError: one line, when another process holds it.
     """
-    lock = FileLock(str(out / LOCK_NAME), timeout=0)
-    try:
-        lock.acquire()
-    except Timeout:
-        raise ValueError(
-            f"--out: {str(out)!r} is in use by another astsmc-train (lock {out / LOCK_NAME}); "
-            "wait for it or choose another folder"
-        ) from None
-    return lock
+    return _lock_folder(out, "astsmc-train")
 
 
 @dataclass(frozen=True)

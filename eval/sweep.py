@@ -1,0 +1,284 @@
+r"""The engine of ``astsmc-tune``: trials on Ray Tune, proposed by Optuna's TPE sampler through
+Tune's search adapter, recorded as data, resumed from that data.
+
+One sweep
+---------
+:func:`run_sweep` minimises a trial's ``objective`` over a :class:`~astsmc_eval.search_space.SearchSpace`:
+
+* the sampler is ``optuna.samplers.TPESampler(seed=SEED)`` in a study of this module's
+  making, handed to ``ray.tune.search.optuna.OptunaSearch``; the first trials are the
+  hand-made ``starts`` (enqueued), then TPE (its first 10 trials random);
+* ``ray.tune.search.ConcurrencyLimiter(max_concurrent=W, batch=True)``: trials run in batches
+  of W (``--workers``), and the sampler hears a batch's results only when the whole batch has
+  finished. The sampler's history at every proposal is therefore fixed by W and the seed, not
+  by which trial happened to finish first: **the same command with the same W gives the same
+  trials**, on one machine or a cluster (a trial's objective is deterministic; a trial stopped
+  early by a scheduler is not, as its rungs depend on the other trials' timing);
+* each trial asks Ray for one CPU (``resources``); a ``scheduler`` (ASHA for training trials)
+  may stop a trial early, its last reported objective then being its value;
+* Ray's own experiment folder is ``OUT/ray/run-K`` (Tune's logs and state; ``Tuner.restore``
+  can read it, but it holds pickles, so this project never does, see below).
+
+Records and resume
+------------------
+After every trial, the records (:class:`TrialRecord`: number, sampled point, objective,
+feasibility, metrics, wall time) are written to ``OUT/trials.json`` (exact floats; what a
+resume reads) by the caller's ``on_record``. A resume never unpickles Ray's state (a run
+folder is data: nothing in it may execute code). It rebuilds the study instead: a fresh
+sampler with the same seed, the same starts enqueued, and the recorded trials replayed batch
+by batch with Optuna's ask-and-tell, each proposal checked against the recorded point (a
+mismatch, which means another sampler, space or seed, is a one-line error). Only whole
+batches of the longest run of consecutive trial numbers are replayed; the rest are run again,
+and give the same points and values. The sampler then stands exactly where an uninterrupted
+sweep's stood, so a resumed sweep ends with the same trials (tested).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import Field
+
+from astsmc_eval.ray_cluster import require_ray
+from astsmc_eval.search_space import SearchSpace
+from astsmc_gym.schema import StrictModel
+
+__all__ = ["MAX_TRIALS", "STUDY", "TrialData", "TrialRecord", "make_study", "replayable", "run_sweep"]
+
+MAX_TRIALS = 100_000  #: trials in one sweep
+STUDY = "astsmc-tune"  #: the Optuna study's name
+METRIC = "objective"  #: what every trial reports and the sampler minimises
+
+
+class TrialData(StrictModel):
+    """One record of ``trials.json`` (what :func:`replayable` reads back)."""
+
+    number: Annotated[int, Field(ge=0, lt=MAX_TRIALS)]
+    params: dict[str, float | int]
+    objective: float
+    feasible: bool
+    metrics: dict[str, float]
+    wall_time_s: Annotated[float, Field(ge=0)]
+    stopped_early: bool = False
+
+
+@dataclass
+class TrialRecord:
+    """A finished trial.
+
+    Attributes:
+        number: its number in the study (0 = the first start).
+        params: the sampled point (names of ``SearchSpace.keys()`` -> number).
+        objective: the value the sampler was told (lower is better).
+        feasible: within every budget (an infeasible trial's objective ranks it behind every
+            feasible one).
+        metrics: what the trial measured (``rms_deg:SUITE`` [deg], ``tv_u:SUITE`` [V/s], ...).
+        wall_time_s: the trial's own time [s].
+        stopped_early: a scheduler stopped it before its full budget.
+    """
+
+    number: int
+    params: dict[str, Any]
+    objective: float
+    feasible: bool
+    metrics: dict[str, float] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    stopped_early: bool = False
+
+    def as_data(self) -> dict[str, Any]:
+        """The form written to ``trials.json``."""
+        return {
+            "number": self.number,
+            "params": dict(self.params),
+            "objective": self.objective,
+            "feasible": self.feasible,
+            "metrics": dict(self.metrics),
+            "wall_time_s": self.wall_time_s,
+            "stopped_early": self.stopped_early,
+        }
+
+    @classmethod
+    def from_data(cls, data: TrialData) -> TrialRecord:
+        """A record read back (already validated by :class:`TrialData`)."""
+        return cls(**data.model_dump())
+
+
+def replayable(records: Sequence[TrialRecord], workers: int) -> list[TrialRecord]:
+    """The records a resume replays: the longest run of consecutive numbers from 0, cut to
+    whole batches of ``workers`` (the rest are run again).
+    """
+    by_number = {r.number: r for r in records}
+    run = []
+    while len(run) in by_number:
+        run.append(by_number[len(run)])
+    return run[: len(run) - len(run) % workers]
+
+
+def make_study(
+    space: SearchSpace, seed: int, starts: Sequence[Mapping[str, Any]], replay: Sequence[TrialRecord], workers: int
+) -> tuple[Any, Any, Any]:
+    """The Optuna study a sweep proposes from, with ``replay`` already told: ``(study, sampler,
+    storage)``.
+
+    Raises:
+        ValueError: when a replayed proposal differs from its record (another seed, space or
+            sampler version made the records).
+    """
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    sampler = optuna.samplers.TPESampler(seed=seed)
+    storage = optuna.storages.InMemoryStorage()
+    study = optuna.create_study(storage=storage, sampler=sampler, study_name=STUDY, direction="minimize")
+    for start in starts:
+        study.enqueue_trial(dict(start))
+    dist = space.distributions()
+    for b in range(0, len(replay), workers):
+        batch = replay[b : b + workers]
+        asked = [study.ask(dist) for _ in batch]
+        for trial, rec in zip(asked, batch, strict=True):
+            if trial.number != rec.number or trial.params != rec.params:
+                raise ValueError(
+                    f"trials.json: trial {rec.number} was {rec.params}, but this sweep's sampler proposes "
+                    f"{trial.params} there (the records come from another seed, space or Optuna version)"
+                )
+            study.tell(trial, rec.objective)
+    return study, sampler, storage
+
+
+def _number(study: Any, config: Mapping[str, Any], taken: set[int]) -> int:
+    """The study's number of the trial whose point is ``config`` (the lowest not yet taken)."""
+    for t in study.get_trials(deepcopy=False):
+        if t.number not in taken and t.params == dict(config):
+            return int(t.number)
+    raise RuntimeError(f"no trial of the study has the point {dict(config)}")  # a bug, not input
+
+
+def run_sweep(
+    trainable: Callable[[dict[str, Any]], None],
+    space: SearchSpace,
+    *,
+    trials: int,
+    workers: int,
+    seed: int,
+    out: Path,
+    starts: Sequence[Mapping[str, Any]] = (),
+    replay: Sequence[TrialRecord] = (),
+    on_record: Callable[[TrialRecord], None] | None = None,
+    scheduler: Any = None,
+    resources: Mapping[str, float] | None = None,
+) -> list[TrialRecord]:
+    """Run a sweep on the Ray already started (:func:`astsmc_eval.ray_cluster.ray_session`).
+
+    Args:
+        trainable: a Tune function trainable: ``trainable(config)`` reports, with
+            ``ray.tune.report``, dicts holding ``objective`` (float), ``feasible`` (bool) and
+            any other floats (its metrics), the last report being its result.
+        space: where the points come from.
+        trials: the sweep's total number of trials, the replayed ones included.
+        workers: trials at once, the batch size W (module docstring).
+        seed: the TPE sampler's seed.
+        out: the sweep's folder; Ray's experiment goes to ``out/ray/run-K``.
+        starts: hand-made points (flat, inside the space), the first trials.
+        replay: records of an earlier run of the same sweep (:func:`replayable`).
+        on_record: called with each finished trial's record, in the driver.
+        scheduler: a Tune trial scheduler (None: every trial runs to its end).
+        resources: what a trial asks Ray for (default one CPU).
+
+    Returns:
+        the records, the replayed ones included, by number.
+
+    Raises:
+        ValueError: a trial failed (its error's first line), or see :func:`make_study`.
+    """
+    require_ray()
+    os.environ.setdefault("TUNE_DISABLE_SIGINT_HANDLER", "1")  # Ctrl-C interrupts, --resume continues
+    from ray import tune
+    from ray.tune.search import ConcurrencyLimiter
+    from ray.tune.search.optuna import OptunaSearch
+
+    records = {r.number: r for r in replay}
+    todo = trials - len(records)
+    if todo <= 0:
+        return [records[n] for n in sorted(records)]
+    study, sampler, storage = make_study(space, seed, starts, replay, workers)
+    search = ConcurrencyLimiter(
+        OptunaSearch(
+            space=space.distributions(), metric=METRIC, mode="min", sampler=sampler, storage=storage, study_name=STUDY
+        ),
+        max_concurrent=workers,
+        batch=True,
+    )
+    failures: list[str] = []
+
+    class Recorder(tune.Callback):  # type: ignore[misc]
+        """Turns each finished Tune trial into a :class:`TrialRecord`, in the driver."""
+
+        def on_trial_complete(self, iteration: int, trials: list[Any], trial: Any, **info: Any) -> None:
+            result = trial.last_result or {}
+            number = _number(study, trial.config, set(records))
+            value = float(result.get(METRIC, math.inf))
+            rec = TrialRecord(
+                number=number,
+                params=dict(trial.config),
+                objective=value,
+                feasible=bool(result.get("feasible", False)),
+                metrics={
+                    k: float(v)
+                    for k, v in result.items()
+                    if ":" in k and isinstance(v, int | float) and not isinstance(v, bool)
+                },
+                wall_time_s=float(result.get("time_total_s", 0.0)),
+                stopped_early=bool(result.get("done") is False or result.get("stopped_early", False)),
+            )
+            records[number] = rec
+            if on_record is not None:
+                on_record(rec)
+
+        def on_trial_error(self, iteration: int, trials: list[Any], trial: Any, **info: Any) -> None:
+            failures.append(f"trial {dict(trial.config)}: {_first_error_line(trial)}")
+
+    run = len(list((out / "ray").glob("run-*"))) if (out / "ray").is_dir() else 0
+    tuner = tune.Tuner(
+        tune.with_resources(trainable, dict(resources or {"cpu": 1})),
+        tune_config=tune.TuneConfig(search_alg=search, scheduler=scheduler, num_samples=todo, reuse_actors=True),
+        run_config=tune.RunConfig(
+            storage_path=str((out / "ray").resolve()),
+            name=f"run-{run}",
+            verbose=0,
+            callbacks=[Recorder()],
+            failure_config=tune.FailureConfig(fail_fast=True),
+        ),
+    )
+    t0 = time.perf_counter()
+    try:
+        tuner.fit()
+    except Exception as e:  # Tune wraps a trial's exception; fail_fast re-raises it here
+        if not failures:
+            raise ValueError(f"the sweep failed after {time.perf_counter() - t0:.0f} s: {_first_line(e)}") from None
+    if failures:
+        raise ValueError(f"{len(failures)} trial(s) failed; the first: {failures[0]}")
+    return [records[n] for n in sorted(records)]
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).strip()
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    return lines[-1] if lines else type(e).__name__
+
+
+def _first_error_line(trial: Any) -> str:
+    """The last line of a failed trial's error (the exception, after Ray's traceback)."""
+    path = getattr(trial, "error_file", None)
+    try:
+        text = Path(path).read_text()[-4000:] if path else ""
+    except OSError:
+        text = ""
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    return lines[-1] if lines else "see Ray's error file in the sweep's ray/ folder"

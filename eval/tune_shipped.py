@@ -1,0 +1,82 @@
+"""The studies behind the shipped tuned rows, as commands: ``python -m astsmc_eval.tune_shipped``.
+
+Each tuned row of the leaderboard (``pid-tuned``, ``dob-tuned``, ``astsmc-tuned``) has one
+set of gains per test suite, tuned on that suite's validation twin alone (a practitioner tunes
+for the deployment at hand), and one set tuned on the four twins at once (for the paper's
+suites, which have no twin, and any other suite). Every study has the same budget: 64 trials
+(``--trials 64 --seed 0``, batches of 2), 100 episodes per suite, the default objective and
+TV(u) margin. This module is the one list of those commands:
+
+* ``python -m astsmc_eval.tune_shipped --dry-run`` prints them;
+* ``python -m astsmc_eval.tune_shipped [--rows dob-tuned ...] [--address ADDRESS]`` runs them
+  one after another (each on Ray, two trials at once), writing ``runs/tune/ROW[-SUITE]/`` and
+  the shipped ``baselines/tuned/ROW[-SUITE].json`` with its ``.trials.csv``.
+
+A test checks that every shipped gains file's ``command`` is the one listed here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import shutil
+import sys
+from pathlib import Path
+
+from astsmc_eval.cli import Parser
+from astsmc_eval.cli import run as cli_run
+from astsmc_gym.suites import VALIDATION_TWINS
+
+__all__ = ["ROWS", "TRIALS", "commands", "main"]
+
+#: each shipped tuned row and the astsmc-tune METHOD that tunes it
+ROWS = {"pid-tuned": "pid-bandwidth", "dob-tuned": "dob", "astsmc-tuned": "astsmc"}
+TRIALS = 64  #: every study's trials (the equal budget)
+GAINS_DIR = Path("baselines/tuned")  #: where the shipped gains files live, from the repository's root
+
+
+def commands(rows: list[str] | None = None) -> list[tuple[str, list[str]]]:
+    """``(gains file stem, astsmc-tune argv)`` of every shipped study of ``rows`` (default all)."""
+    out = []
+    for row in rows or list(ROWS):
+        targets = [(row, None)] + [(f"{row}-{test}", twin.stem) for test, twin in VALIDATION_TWINS.items()]
+        for stem, twin in targets:
+            argv = [ROWS[row], "--trials", str(TRIALS), "--seed", "0"]
+            argv += ["--suites", twin] if twin else []
+            argv += ["--out", f"runs/tune/{stem}", "--write-gains", str(GAINS_DIR / f"{stem}.json"), "--no-progress"]
+            out.append((stem, argv))
+    return out
+
+
+def _main(args: argparse.Namespace) -> int:
+    from astsmc_eval import tune
+
+    todo = commands(args.rows)
+    if args.dry_run:
+        for _, argv in todo:
+            print(shlex.join(["astsmc-tune", *argv]))
+        return 0
+    if not GAINS_DIR.is_dir():
+        raise ValueError(f"run from the repository's root: {str(GAINS_DIR)!r} is not a folder here")
+    for stem, argv in todo:
+        if args.address:
+            argv = [*argv, "--address", args.address]
+        print(f"== {stem}: {shlex.join(['astsmc-tune', *argv])}", flush=True)
+        status = tune.main(argv)
+        if status != 0:
+            return status
+        shutil.copyfile(f"runs/tune/{stem}/trials.csv", GAINS_DIR / f"{stem}.trials.csv")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line; returns the exit status."""
+    p = Parser(prog="python -m astsmc_eval.tune_shipped", description=__doc__.splitlines()[0])
+    p.add_argument("--rows", nargs="+", choices=list(ROWS), help=f"which rows (default all: {list(ROWS)})")
+    p.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
+    p.add_argument("--address", help="a running Ray cluster (default: Ray on this machine)")
+    return cli_run("tune_shipped", p, _main, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
