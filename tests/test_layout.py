@@ -17,7 +17,7 @@ COMMANDS = [
     ("astsmc_eval.reproduce", "astsmc-reproduce"),
     ("astsmc_train", "astsmc-train"),
     ("astsmc_eval.analysis.cli", "astsmc-analysis"),
-    ("astsmc_eval.tune", "astsmc-tune"),
+    ("astsmc_train.tune", "astsmc-tune"),
 ]
 
 
