@@ -8,6 +8,8 @@ suites, which have no twin, and any other suite). Every study has the same budge
 TV(u) margin. This module is the one list of those commands:
 
 * ``python -m astsmc_eval.tune_shipped --dry-run`` prints them;
+* ``python -m astsmc_eval.tune_shipped --table`` prints the Markdown table of the shipped gains
+  files (what docs/tuning.md shows), read from the files themselves;
 * ``python -m astsmc_eval.tune_shipped [--rows dob-tuned ...] [--address ADDRESS]`` runs them
   one after another (each on Ray, two trials at once), writing ``runs/tune/ROW[-SUITE]/`` and
   the shipped ``baselines/tuned/ROW[-SUITE].json`` with its ``.trials.csv``.
@@ -33,6 +35,8 @@ __all__ = ["ROWS", "TRIALS", "commands", "main"]
 ROWS = {"pid-tuned": "pid-bandwidth", "dob-tuned": "dob", "astsmc-tuned": "astsmc"}
 TRIALS = 64  #: every study's trials (the equal budget)
 GAINS_DIR = Path("baselines/tuned")  #: where the shipped gains files live, from the repository's root
+#: the keys of a gains file the table shows (astsmc-tune writes them)
+_RECORD = ("suites", "rms_deg", "tv_u", "objective_value", "feasible_trials", "trials", "cpu_time_s", "wall_time_s")
 
 
 def commands(rows: list[str] | None = None) -> list[tuple[str, list[str]]]:
@@ -48,10 +52,44 @@ def commands(rows: list[str] | None = None) -> list[tuple[str, list[str]]]:
     return out
 
 
+def _fmt(v: object) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")" if isinstance(v, list) else f"{v:.4g}"  # type: ignore[union-attr]
+
+
+def table(rows: list[str] | None = None) -> str:
+    """The Markdown table of the shipped gains files of ``rows`` (default all)."""
+    from astsmc_baselines.tuned_gains import GAINS, read_gains
+
+    lines = [
+        "| gains file | tuned on | tuned gains | objective (RMS / ASTSMC's) | validation RMS [deg] / TV(u) [V/s] "
+        "| feasible trials | trial CPU time [s] | wall time [s] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for stem, _ in commands(rows):
+        path = GAINS_DIR / f"{stem}.json"
+        d = read_gains(path)
+        missing = [k for k in _RECORD if k not in d]
+        if missing:
+            raise ValueError(f"gains file {str(path)!r}: missing {missing} (not written by this astsmc-tune)")
+        gains = ", ".join(f"{g} {_fmt(d[g])}" for g in GAINS[d["method"]])
+        on = "the four twins" if len(d["suites"]) > 1 else d["suites"][0]
+        val = ", ".join(
+            f"{s.removesuffix('-validation')} {d['rms_deg'][s]:.4g} / {d['tv_u'][s]:.3g}" for s in d["suites"]
+        )
+        lines.append(
+            f"| `{stem}.json` | {on} | {gains} | {d['objective_value']:.4g} | {val} | "
+            f"{d['feasible_trials']} of {d['trials']} | {d['cpu_time_s']:.0f} | {d['wall_time_s']:.0f} |"
+        )
+    return "\n".join(lines)
+
+
 def _main(args: argparse.Namespace) -> int:
     from astsmc_eval import tune
 
     todo = commands(args.rows)
+    if args.table:
+        print(table(args.rows))
+        return 0
     if args.dry_run:
         for _, argv in todo:
             print(shlex.join(["astsmc-tune", *argv]))
@@ -74,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m astsmc_eval.tune_shipped", description=__doc__.splitlines()[0])
     p.add_argument("--rows", nargs="+", choices=list(ROWS), help=f"which rows (default all: {list(ROWS)})")
     p.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
+    p.add_argument("--table", action="store_true", help="print the Markdown table of the shipped gains files")
     p.add_argument("--address", help="a running Ray cluster (default: Ray on this machine)")
     return cli_run("tune_shipped", p, _main, argv)
 
