@@ -437,9 +437,10 @@ def test_a_corrupt_or_hostile_trials_file_is_one_line_and_loses_nothing(tmp_path
 
 
 @pytest.mark.slow
-def test_a_killed_sweep_resumes_to_the_trials_of_an_uninterrupted_one(tmp_path):
-    """SIGTERM mid-sweep (status 130, 'interrupted'), then --resume: the trials equal an
-    uninterrupted run's, bit for bit.
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_a_killed_sweep_resumes_to_the_trials_of_an_uninterrupted_one(sig, tmp_path):
+    """SIGTERM (status 130, 'interrupted') or SIGKILL mid-sweep, then --resume: the trials
+    equal an uninterrupted run's, bit for bit.
     """
     suite = suite_file(tmp_path)
     argv = ["-m", "astsmc_eval.tune", "pid-bandwidth", "--suites", str(suite), "--episodes", "2", "--seed", "7"]
@@ -454,9 +455,12 @@ def test_a_killed_sweep_resumes_to_the_trials_of_an_uninterrupted_one(tmp_path):
     for line in proc.stdout:  # kill it once trial 3 is recorded
         if line.startswith(b"trial ") and b"(3/8)" in line:
             break
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130 and b"interrupted" in err, err
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 130 and b"interrupted" in err, err
+    else:
+        assert proc.returncode == -signal.SIGKILL
     done = json.loads((tmp_path / "cut" / "trials.json").read_text())
     assert 3 <= len(done) < 8
     res = subprocess.run(
