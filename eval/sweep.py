@@ -15,7 +15,8 @@ One sweep
   trials**, on one machine or a cluster (a trial's objective is deterministic; a trial stopped
   early by a scheduler is not, as its rungs depend on the other trials' timing);
 * each trial asks Ray for one CPU (``resources``); a ``scheduler`` (ASHA for training trials)
-  may stop a trial early, its last reported objective then being its value;
+  may stop a trial early, its last reported objective then being its value (a training trial
+  reports ``train:timesteps`` and ``train:budget``, which tell a stopped one);
 * Ray's own experiment folder is ``OUT/ray/run-K`` (Tune's logs and state; ``Tuner.restore``
   can read it, but it holds pickles, so this project never does, see below).
 
@@ -235,7 +236,7 @@ def run_sweep(
                     if ":" in k and isinstance(v, int | float) and not isinstance(v, bool)
                 },
                 wall_time_s=float(result.get("time_total_s", 0.0)),
-                stopped_early=bool(result.get("done") is False or result.get("stopped_early", False)),
+                stopped_early=_stopped_early(result),
             )
             records[number] = rec
             if on_record is not None:
@@ -265,6 +266,15 @@ def run_sweep(
     if failures:
         raise ValueError(f"{len(failures)} trial(s) failed; the first: {failures[0]}")
     return [records[n] for n in sorted(records)]
+
+
+def _stopped_early(result: Mapping[str, Any]) -> bool:
+    """Whether a training trial ended before its budget: its last report's ``train:timesteps``
+    below its ``train:budget`` (a trial that reports neither ran to its end).
+    """
+    if "train:budget" not in result:
+        return False
+    return float(result.get("train:timesteps", 0.0)) < float(result["train:budget"])
 
 
 def _first_line(e: BaseException) -> str:

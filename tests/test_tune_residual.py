@@ -81,7 +81,8 @@ def test_a_short_residual_sweep_on_ray_scores_the_untrained_agent_as_astsmc(tmp_
     assert status == 0, capsys.readouterr().err
     records = json.loads((out / "trials.json").read_text())
     assert len(records) == 2 and all(r["objective"] == 1.0 for r in records)
-    assert all(r["metrics"]["train:timesteps"] >= 1000 for r in records)
+    assert all(r["metrics"]["train:timesteps"] >= 1000 and r["metrics"]["train:budget"] == 2000 for r in records)
+    assert all(r["stopped_early"] == (r["metrics"]["train:timesteps"] < 2000) for r in records)
     best = json.loads((out / "best.json").read_text())
     assert best["settings"] == {"trial_timesteps": 2000, "rung_timesteps": 1000}
     assert load_hyperparams("sac", out / "best.yml")["env_kwargs"]["base_kappa"] is None

@@ -129,7 +129,8 @@ def _residual_trial(
         result = classical.evaluate(
             lambda s: ResidualAgentPolicy.from_settings(agent, built.residual, s.dt, astsmc_base), suites
         )
-        return {**classical.report(result, suites, reference, margin), "train:timesteps": float(model.num_timesteps)}
+        steps = {"train:timesteps": float(model.num_timesteps), "train:budget": float(timesteps)}
+        return {**classical.report(result, suites, reference, margin), **steps}
 
     class Report(BaseCallback):  # type: ignore[misc]
         """Report J to Tune every ``rung`` timesteps (ASHA decides there)."""
