@@ -1,0 +1,302 @@
+"""Trials per minute of a classical-gain sweep on Ray Tune, and Ray's overhead against the same
+trials in one process, measured in the same run (goal: overhead < 10 % at 2 workers).
+
+For W = 1 and W = 2 workers, each round runs ``astsmc-tune``'s engine as the command does
+(:func:`astsmc_eval.sweep.run_sweep` on :func:`astsmc_eval.ray_cluster.ray_session`, the
+trainable :func:`astsmc_eval.tune.classical_trainable`, ``trials.json`` written after every
+trial), then the same trials in this process: a fresh study of the sweep's seed and starts
+(:func:`astsmc_eval.sweep.make_study`) asks a batch of W, each proposal is checked against the
+Ray sweep's ``trials.json`` params, evaluated (``space.values`` -> :func:`astsmc_eval.tune.evaluate`
+-> :func:`astsmc_eval.tune.report`) and told, batch by batch. The serial reference therefore
+includes the sampler's ask and tell, as the sweep does; its objectives must equal the Ray sweep's
+bit for bit (asserted). The same-run ASTSMC reference of ``--objective relative`` is computed
+once, before the rounds (it also compiles the kernels in this process; Ray's fresh workers load
+them from numba's cache, which counts as Ray's overhead).
+
+Prints, for each W (the min over ``--repeats`` rounds of each time):
+
+* Ray start-up (``ray.init`` on this machine with W CPUs) and shutdown, separately;
+* the sweep proper (``run_sweep``, Ray already running) and the serial loop: trials per minute;
+* overhead(W) = wall_ray(W) / (wall_serial(W) / W) - 1, ideal linear scaling as the reference,
+  for the sweep proper and with start-up included; the scaling wall_ray(1) / wall_ray(2);
+* where the time went: the trials' own time in the workers (Tune's ``time_total_s``) against
+  the same trials here, the driver's CPU time and that of Ray's own processes (GCS, raylet, ...).
+
+PASS/FAIL is against overhead(2) < 10 % for the sweep proper; the exit status is 0 either way
+unless ``--check`` is given. The machine is shared: the load average at start and end is printed.
+
+Run: ``python benchmarks/bench_tune.py [--trials 16] [--episodes 100] [--method pid-bandwidth]
+[--repeats 1] [--check]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import multiprocessing
+import os
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from threadpoolctl import threadpool_limits
+
+from astsmc_eval import tune
+from astsmc_eval.io import write_json_atomic
+from astsmc_eval.ray_cluster import one_thread, ray_session
+from astsmc_eval.sweep import TrialRecord, make_study, run_sweep
+from astsmc_gym.suites import VALIDATION_TWINS
+
+GOAL = 0.10  #: overhead of Ray at 2 workers against ideal scaling of one process
+SEED = 0
+MARGIN = 0.9  #: astsmc-tune's default --budget-margin
+
+
+class Setup:
+    """What every sweep of the run shares: the method, its space and starts, the suites and the
+    ASTSMC reference of ``--objective relative``.
+    """
+
+    def __init__(self, method: str, suites: list[str], episodes: int) -> None:
+        self.method = tune.METHODS[method]
+        self.space = tune.method_space(self.method, None)
+        self.suites = tune.load_suites(suites, episodes)
+        self.starts = [self.space.flat(d) for d in self.method.defaults()]
+        self.reference = tune.astsmc_reference(self.suites)
+
+
+def _cpu(proc: Any) -> float:
+    try:
+        t = proc.cpu_times()
+        return t.user + t.system
+    except Exception:  # gone, or not ours to read
+        return 0.0
+
+
+def _tree() -> dict[int, tuple[str, float]]:
+    """The descendants of this process (Ray's own processes and its workers): pid -> (kind, CPU s)."""
+    import psutil
+
+    out = {}
+    for p in psutil.Process().children(recursive=True):
+        try:
+            title = " ".join(p.cmdline())[:80]
+        except Exception:
+            title = ""
+        worker = title.startswith(("ray::ImplicitFunc", "ray::IDLE")) or "default_worker.py" in title
+        kind = "worker" if worker else "ray"
+        out[p.pid] = (kind, _cpu(p))
+    return out
+
+
+def ray_sweep(setup: Setup, trials: int, workers: int, tmp: Path) -> dict[str, Any]:
+    """Run the sweep on a fresh local Ray with ``workers`` CPUs; its times and records."""
+    out = Path(tempfile.mkdtemp(prefix=f"w{workers}-", dir=tmp))
+    records: dict[int, TrialRecord] = {}
+
+    def on_record(rec: TrialRecord) -> None:  # what astsmc-tune does after every trial (its trials.json)
+        records[rec.number] = rec
+        write_json_atomic(out / "trials.json", [records[n].as_data() for n in sorted(records)])
+
+    t0 = time.perf_counter()
+    with ray_session(None, workers):
+        t1 = time.perf_counter()
+        before, driver0 = _tree(), time.process_time()
+        trainable = tune.classical_trainable(setup.method, setup.space, setup.suites, setup.reference, MARGIN, None)
+        run_sweep(
+            trainable,
+            setup.space,
+            trials=trials,
+            workers=workers,
+            seed=SEED,
+            out=out,
+            starts=setup.starts[:trials],
+            on_record=on_record,
+        )
+        t2 = time.perf_counter()
+        driver, after = time.process_time() - driver0, _tree()
+    t3 = time.perf_counter()
+    cpu = {"ray": 0.0, "worker": 0.0}
+    for pid, (kind, c) in after.items():
+        cpu[kind] += c - before.get(pid, (kind, 0.0))[1]
+    done = tune.read_records(out)  # the sweep's trials.json, as the serial loop takes them
+    return {
+        "init": t1 - t0,
+        "sweep": t2 - t1,
+        "shutdown": t3 - t2,
+        "records": done,
+        "trial_time": sum(r.wall_time_s for r in done),
+        "driver_cpu": driver,
+        "ray_cpu": cpu["ray"],
+    }
+
+
+def serial(setup: Setup, records: list[TrialRecord], workers: int) -> dict[str, Any]:
+    """The same trials in this process, batch by batch through the same sampler; asserts the
+    same points and the same objectives, bit for bit.
+    """
+    t0 = time.perf_counter()
+    study, _, _ = make_study(setup.space, SEED, setup.starts[: len(records)], (), workers)
+    dist = setup.space.distributions()
+    per_trial = []
+    for b in range(0, len(records), workers):
+        batch = records[b : b + workers]
+        asked = [study.ask(dist) for _ in batch]
+        for trial, rec in zip(asked, batch, strict=True):
+            assert trial.params == rec.params, f"trial {rec.number}: serial {trial.params} != Ray {rec.params}"
+            t = time.perf_counter()
+            values = setup.space.values(trial.params)
+            result = tune.evaluate(lambda s, v=values: setup.method.policy(v, s), setup.suites)
+            reported = tune.report(result, setup.suites, setup.reference, MARGIN)
+            per_trial.append(time.perf_counter() - t)
+            assert reported["objective"] == rec.objective, (
+                f"trial {rec.number}: serial objective {reported['objective']!r} != Ray's {rec.objective!r}"
+            )
+        for trial, rec in zip(asked, batch, strict=True):
+            study.tell(trial, rec.objective)
+    return {"wall": time.perf_counter() - t0, "trial_time": sum(per_trial)}
+
+
+def _plain_trial(method: str, params: dict[str, Any], suites: list[Any], reference: Any) -> float:
+    """One trial in a plain worker process: its objective."""
+    m = tune.METHODS[method]
+    values = tune.method_space(m, None).values(params)
+    return tune.report(tune.evaluate(lambda s: m.policy(values, s), suites), suites, reference, MARGIN)["objective"]
+
+
+def plain(setup: Setup, records: list[TrialRecord], workers: int) -> float:
+    """Wall time of the same trials in ``workers`` spawned processes without Ray, batch by batch
+    (the machine's own scaling; process start-up and imports included); asserts the objectives.
+    """
+    t0 = time.perf_counter()
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=one_thread) as pool:
+        for b in range(0, len(records), workers):
+            batch = records[b : b + workers]
+            futures = [
+                pool.submit(_plain_trial, setup.method.name, r.params, setup.suites, setup.reference) for r in batch
+            ]
+            for f, rec in zip(futures, batch, strict=True):
+                assert f.result() == rec.objective, f"trial {rec.number}: plain objective != Ray's"
+    return time.perf_counter() - t0
+
+
+@contextlib.contextmanager
+def keep_actors(workers: int) -> Iterator[None]:
+    """Experiment (``--keep-actors``): Tune's actor cache keeps up to ``workers`` finished trials'
+    actors while the sampler waits for the rest of their batch, instead of one (Ray 2.61's
+    ``ray.tune.utils.object_cache._ObjectCache`` keeps as many as there are staged trials, and
+    with ``batch=True`` none is staged until the batch ends, so W - 1 actors are stopped and
+    started again every batch). The change proposed for ``astsmc_eval.sweep.run_sweep``.
+    """
+    from ray.tune.utils import object_cache
+
+    cls = object_cache._ObjectCache
+    cache, flush = cls.cache_object, cls.flush_cached_objects
+
+    def cache_object(self: Any, key: Any, obj: Any) -> bool:
+        if self._num_cached_objects >= workers:
+            return cache(self, key, obj)
+        self._cached_objects[key].append(obj)
+        self._num_cached_objects += 1
+        return True
+
+    def flush_cached_objects(self: Any, force_all: bool = False) -> Any:
+        return flush(self, force_all) if force_all or self._num_cached_objects > workers else iter(())
+
+    cls.cache_object, cls.flush_cached_objects = cache_object, flush_cached_objects
+    try:
+        yield
+    finally:
+        cls.cache_object, cls.flush_cached_objects = cache, flush
+
+
+def main() -> int:
+    """Run the rounds and print the speeds, the overheads and the breakdown."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--method", default="pid-bandwidth", choices=[m for m in tune.METHODS])
+    p.add_argument("--suites", nargs="+", default=[s.stem for s in VALIDATION_TWINS.values()])
+    p.add_argument("--episodes", type=int, default=100, help="episodes per suite (default 100)")
+    p.add_argument("--trials", type=int, default=16)
+    p.add_argument("--repeats", type=int, default=1, help="rounds; each time is the min over them")
+    p.add_argument("--check", action="store_true", help="exit 1 when the 2-worker overhead misses the goal")
+    p.add_argument(
+        "--keep-actors",
+        action="store_true",
+        help="experiment: Tune keeps every worker's actor between batches (the change proposed for eval/sweep.py)",
+    )
+    args = p.parse_args()
+    threadpool_limits(1)
+    os.environ["OMP_NUM_THREADS"] = "1"
+    load0 = os.getloadavg()
+    print(f"load average at start {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} ({os.cpu_count()} cores)")
+    t = time.perf_counter()
+    setup = Setup(args.method, args.suites, args.episodes)
+    episodes = sum(s.episodes for s in setup.suites)
+    print(
+        f"{args.method}: {args.trials} trials x {len(setup.suites)} suites ({episodes} episodes a trial); "
+        f"ASTSMC reference {time.perf_counter() - t:.1f} s"
+    )
+    runs: dict[int, list[dict[str, Any]]] = {1: [], 2: []}
+    with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp:
+        for r in range(args.repeats):
+            for w in (1, 2):
+                with keep_actors(w) if args.keep_actors else contextlib.nullcontext():
+                    ray = ray_sweep(setup, args.trials, w, Path(tmp))
+                records = ray.pop("records")
+                ref = serial(setup, records, w)
+                ray["plain"] = plain(setup, records, w) if w > 1 else ref["wall"]
+                runs[w].append({**ray, "serial": ref["wall"], "serial_trial_time": ref["trial_time"]})
+                x = runs[w][-1]
+                print(
+                    f"  round {r + 1}, W={w}: ray.init {x['init']:.1f} s, sweep {x['sweep']:.1f} s, "
+                    f"shutdown {x['shutdown']:.1f} s; same trials in one process {x['serial']:.1f} s"
+                    + (f", in {w} plain processes {x['plain']:.1f} s" if w > 1 else "")
+                    + f" (objectives equal); load {os.getloadavg()[0]:.2f}",
+                    flush=True,
+                )
+    best = {w: {k: min(x[k] for x in rs) for k in rs[0]} for w, rs in runs.items()}
+    n = args.trials
+    print(f"min over {args.repeats} round(s) of each time:")
+    for w, b in best.items():
+        over = b["sweep"] / (b["serial"] / w) - 1
+        over_init = (b["init"] + b["sweep"]) / (b["serial"] / w) - 1
+        print(
+            f"W={w}: Ray {n / b['sweep'] * 60:.1f} trials/min (sweep {b['sweep']:.1f} s; ray.init {b['init']:.1f} s, "
+            f"shutdown {b['shutdown']:.1f} s); one process {n / b['serial'] * 60:.1f} trials/min "
+            f"({b['serial']:.1f} s); overhead {over:+.1%} ({over_init:+.1%} with ray.init)"
+        )
+        print(
+            f"     trials' own time: {b['trial_time']:.1f} s in Ray's workers vs {b['serial_trial_time']:.1f} s "
+            f"here ({b['trial_time'] / b['serial_trial_time'] - 1:+.1%}); outside the trials "
+            f"{b['sweep'] - b['trial_time'] / w:.1f} s of the sweep's wall; CPU: driver {b['driver_cpu']:.1f} s, "
+            f"Ray's processes {b['ray_cpu']:.1f} s"
+        )
+        if w > 1:
+            print(
+                f"     the same trials in {w} plain processes (no Ray): {b['plain']:.1f} s, "
+                f"{b['serial'] / b['plain']:.2f}x one process (the machine's own scaling now); "
+                f"Ray against them {b['sweep'] / b['plain'] - 1:+.1%}"
+            )
+    over2 = best[2]["sweep"] / (best[2]["serial"] / 2) - 1
+    print(
+        f"scaling 1 -> 2 workers: wall_ray(1) / wall_ray(2) = {best[1]['sweep'] / best[2]['sweep']:.2f} "
+        f"(ideal 2.00; with ray.init {(best[1]['sweep'] + best[1]['init']) / (best[2]['sweep'] + best[2]['init']):.2f})"
+    )
+    verdict = "PASS" if over2 < GOAL else "FAIL"
+    print(f"{verdict}: overhead at 2 workers {over2:+.1%} (goal < {GOAL:.0%}, the sweep proper)")
+    load1 = os.getloadavg()
+    print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    if args.repeats > 1:
+        med = statistics.median(x["sweep"] / (x["serial"] / 2) - 1 for x in runs[2])
+        print(f"(median over rounds of the 2-worker overhead {med:+.1%})")
+    return 1 if args.check and verdict == "FAIL" else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
