@@ -46,7 +46,7 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from astsmc_eval import tune
+from astsmc_eval import sweep, tune
 from astsmc_eval.io import write_json_atomic
 from astsmc_eval.ray_cluster import one_thread, ray_session
 from astsmc_eval.sweep import TrialRecord, make_study, run_sweep
@@ -187,33 +187,19 @@ def plain(setup: Setup, records: list[TrialRecord], workers: int) -> float:
 
 
 @contextlib.contextmanager
-def keep_actors(workers: int) -> Iterator[None]:
-    """Experiment (``--keep-actors``): Tune's actor cache keeps up to ``workers`` finished trials'
-    actors while the sampler waits for the rest of their batch, instead of one (Ray 2.61's
-    ``ray.tune.utils.object_cache._ObjectCache`` keeps as many as there are staged trials, and
-    with ``batch=True`` none is staged until the batch ends, so W - 1 actors are stopped and
-    started again every batch). The change proposed for ``astsmc_eval.sweep.run_sweep``.
+def tune_cache_only(off: bool) -> Iterator[None]:
+    """With ``off``, the sweep runs without :func:`astsmc_eval.sweep.keep_actors` (Tune's own
+    actor cache, which restarts W - 1 workers every batch): ``--tune-cache`` measures that.
     """
-    from ray.tune.utils import object_cache
-
-    cls = object_cache._ObjectCache
-    cache, flush = cls.cache_object, cls.flush_cached_objects
-
-    def cache_object(self: Any, key: Any, obj: Any) -> bool:
-        if self._num_cached_objects >= workers:
-            return cache(self, key, obj)
-        self._cached_objects[key].append(obj)
-        self._num_cached_objects += 1
-        return True
-
-    def flush_cached_objects(self: Any, force_all: bool = False) -> Any:
-        return flush(self, force_all) if force_all or self._num_cached_objects > workers else iter(())
-
-    cls.cache_object, cls.flush_cached_objects = cache_object, flush_cached_objects
+    if not off:
+        yield
+        return
+    saved = sweep.keep_actors
+    sweep.keep_actors = lambda workers: contextlib.nullcontext()  # type: ignore[assignment]
     try:
         yield
     finally:
-        cls.cache_object, cls.flush_cached_objects = cache, flush
+        sweep.keep_actors = saved
 
 
 def main() -> int:
@@ -226,9 +212,9 @@ def main() -> int:
     p.add_argument("--repeats", type=int, default=1, help="rounds; each time is the min over them")
     p.add_argument("--check", action="store_true", help="exit 1 when the 2-worker overhead misses the goal")
     p.add_argument(
-        "--keep-actors",
+        "--tune-cache",
         action="store_true",
-        help="experiment: Tune keeps every worker's actor between batches (the change proposed for eval/sweep.py)",
+        help="run the sweeps on Tune's own actor cache, without astsmc_eval.sweep.keep_actors (for comparison)",
     )
     args = p.parse_args()
     threadpool_limits(1)
@@ -246,7 +232,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp:
         for r in range(args.repeats):
             for w in (1, 2):
-                with keep_actors(w) if args.keep_actors else contextlib.nullcontext():
+                with tune_cache_only(args.tune_cache):
                     ray = ray_sweep(setup, args.trials, w, Path(tmp))
                 records = ray.pop("records")
                 ref = serial(setup, records, w)

@@ -36,10 +36,11 @@ sweep's stood, so a resumed sweep ends with the same trials (tested).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
@@ -50,7 +51,7 @@ from astsmc_eval.ray_cluster import require_ray
 from astsmc_eval.search_space import SearchSpace
 from astsmc_gym.schema import StrictModel
 
-__all__ = ["MAX_TRIALS", "STUDY", "TrialData", "TrialRecord", "make_study", "replayable", "run_sweep"]
+__all__ = ["MAX_TRIALS", "STUDY", "TrialData", "TrialRecord", "keep_actors", "make_study", "replayable", "run_sweep"]
 
 MAX_TRIALS = 100_000  #: trials in one sweep
 STUDY = "astsmc-tune"  #: the Optuna study's name
@@ -259,13 +260,58 @@ def run_sweep(
     )
     t0 = time.perf_counter()
     try:
-        tuner.fit()
+        with keep_actors(workers):
+            tuner.fit()
     except Exception as e:  # Tune wraps a trial's exception; fail_fast re-raises it here
         if not failures:
             raise ValueError(f"the sweep failed after {time.perf_counter() - t0:.0f} s: {_first_line(e)}") from None
     if failures:
         raise ValueError(f"{len(failures)} trial(s) failed; the first: {failures[0]}")
     return [records[n] for n in sorted(records)]
+
+
+@contextlib.contextmanager
+def keep_actors(workers: int) -> Iterator[None]:
+    """For the block, Tune keeps the actors of up to ``workers`` finished trials for the next
+    ones, so a sweep in batches of W starts W worker processes once, not every batch.
+
+    Ray Tune's actor cache (``ray.tune.utils.object_cache._ObjectCache``, Ray 2.x) keeps as many
+    finished actors as there are staged trials, plus one. In batches (``ConcurrencyLimiter(batch=
+    True)``) no trial is staged until the whole batch has finished, so W - 1 actors were stopped
+    and started again, imports and all, every batch: 48 of 137 s of a 16-trial sweep at W = 2
+    (``benchmarks/bench_tune.py``, docs/speed.md). The patch lets the cache hold up to W actors
+    (each keeps its one CPU, so no trial waits for a CPU a cached actor holds beyond the W of a
+    batch) and flushes them only when forced (the end of the sweep) or beyond W; the class's
+    methods are restored afterwards. On a Ray whose cache lacks these methods it does nothing.
+    The trials' values do not depend on it (tested).
+    """
+    try:
+        from ray.tune.utils import object_cache
+
+        cls = object_cache._ObjectCache
+        cache, flush = cls.cache_object, cls.flush_cached_objects
+    except (ImportError, AttributeError):
+        yield
+        return
+    if workers <= 1:
+        yield
+        return
+
+    def cache_object(self: Any, key: Any, obj: Any) -> bool:
+        if self._num_cached_objects >= workers:
+            return bool(cache(self, key, obj))
+        self._cached_objects[key].append(obj)
+        self._num_cached_objects += 1
+        return True
+
+    def flush_cached_objects(self: Any, force_all: bool = False) -> Any:
+        return flush(self, force_all) if force_all or self._num_cached_objects > workers else iter(())
+
+    cls.cache_object, cls.flush_cached_objects = cache_object, flush_cached_objects
+    try:
+        yield
+    finally:
+        cls.cache_object, cls.flush_cached_objects = cache, flush
 
 
 def _stopped_early(result: Mapping[str, Any]) -> bool:

@@ -389,6 +389,29 @@ def test_trials_over_the_tv_budget_rank_behind_every_feasible_one(tmp_path, caps
     assert best["tv_u"]["tiny-validation"] <= budget
 
 
+def test_a_sweep_in_batches_starts_its_workers_once(tmp_path, ray_local):
+    """With keep_actors, the W worker processes of the first batch run every later batch too
+    (Tune alone may stop and restart W - 1 of them each batch: benchmarks/bench_tune.py);
+    the trials are those of the same sweep run again.
+    """
+
+    def _pid_trial(config):  # local: Ray ships it by value (the tests are no importable package)
+        from ray import tune as ray_tune
+
+        time.sleep(0.5 + 2.0 * config["x"])  # the two of a batch run side by side and end apart
+        ray_tune.report({"objective": float(config["x"]), "feasible": True, "worker:pid": float(os.getpid())})
+
+    space = space_from_data(
+        {"method": "m", "params": {"x": {"low": 0.1, "high": 1.0}}}, "m", (Param("x", "1", per_joint=False),)
+    )
+    records = sweep.run_sweep(_pid_trial, space, trials=6, workers=2, seed=0, out=tmp_path)
+    pids = {r.metrics["worker:pid"] for r in records}
+    assert len(pids) == 2, pids
+    assert [r.number for r in records] == list(range(6))
+    again = sweep.run_sweep(_pid_trial, space, trials=6, workers=2, seed=0, out=tmp_path / "again")
+    assert [r.params for r in again] == [r.params for r in records]
+
+
 def test_no_feasible_trial_is_one_line_and_status_2_with_the_trials_kept(tmp_path, capsys, ray_local):
     out = tmp_path / "study"
     status, _, err = tune_main(capsys, "pid", "--suites", suite_file(tmp_path, budget="0.000001"), *SMALL, "--out", out)
