@@ -114,6 +114,28 @@ class ThreeDofArmVectorEnv(VectorEnv):
             if s is not None:
                 self._rngs[i] = seeding.np_random(int(s))[0]
 
+    def rng_states(self, rows: Sequence[int] | np.ndarray | None = None) -> list[dict[str, Any]]:
+        """The generator states of sub-envs ``rows`` (all by default): each a copy of its
+        ``bit_generator.state`` (a PCG64 state, plain ints), from which its next episode is drawn.
+        """
+        rows = range(self.num_envs) if rows is None else rows
+        return [self._rngs[int(r)].bit_generator.state for r in rows]
+
+    def set_rng_states(self, rows: Sequence[int] | np.ndarray, states: Sequence[Mapping[str, Any]]) -> None:
+        """Set the generators of sub-envs ``rows`` to ``states`` (as :meth:`rng_states` gives
+        them): their next resets draw what those generators would have drawn.
+
+        Raises:
+            ValueError: for a state that is not a PCG64 state (numpy's own check).
+        """
+        for r, state in zip(rows, states, strict=True):
+            rng = np.random.Generator(np.random.PCG64())
+            try:
+                rng.bit_generator.state = dict(state)
+            except (TypeError, ValueError, KeyError) as e:
+                raise ValueError(f"rng state of sub-env {int(r)}: {e}") from None
+            self._rngs[int(r)] = rng
+
     def _reset_rows(self, rows: np.ndarray, options: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
         scenario = episode_scenario(self.scenario, options)
         episodes, noise_seeds = [], []

@@ -110,6 +110,17 @@ def assert_same_parameters(a: Path, b: Path) -> None:
     assert not different, f"{a} and {b} differ in {different}"
 
 
+def same_curve(a: Path, b: Path) -> bool:
+    """Whether the validation curves of runs ``a`` and ``b`` are the same, wall times aside."""
+    import json
+
+    def points(run: Path) -> list[dict]:
+        state = json.loads((run / "validation.json").read_text())
+        return [{k: v for k, v in p.items() if k != "wall_time_s"} for p in [*state["curve"], state["best"]]]
+
+    return points(a) == points(b)
+
+
 @pytest.fixture(scope="module")
 def config(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("config") / "tiny.yml"
@@ -236,7 +247,10 @@ def test_a_killed_member_is_reported_and_resumes_from_its_checkpoint(reference, 
     log = (out / "seed_4.log").read_text()
     assert re.search(r"resuming from model_\d+_steps", log) and len(worker_pids(out / "seed_4.log")) == 2
     assert (out / "seed_3" / "final_model.zip").stat().st_mtime_ns == finished  # left alone
-    assert_same_parameters(out / "seed_3", reference / "seed_3")  # same seed, same result, on any worker
+    assert "not bit for bit" not in log
+    for s in SEEDS:  # same seed, same result, on any worker; the killed member too, bit for bit
+        assert_same_parameters(out / f"seed_{s}", reference / f"seed_{s}")
+        assert same_curve(out / f"seed_{s}", reference / f"seed_{s}")
     from astsmc_eval.ensemble import read_manifest
     from astsmc_eval.models import load_sb3_policy
 
@@ -245,18 +259,24 @@ def test_a_killed_member_is_reported_and_resumes_from_its_checkpoint(reference, 
 
 
 @pytest.mark.slow
-def test_sigterm_cancels_the_members_and_resume_gives_the_same_ensemble(reference, config, tmp_path):
-    """Interrupted before their first checkpoint, the members start again from scratch on
-    ``--resume``, and the ensemble equals the uninterrupted one bit for bit (a resume from a
-    checkpoint continues the run but does not repeat it bit for bit: the checkpoint holds no
-    env state or torch RNG).
+@pytest.mark.parametrize("checkpointed", [False, True], ids=["before-checkpoints", "after-checkpoints"])
+def test_sigterm_cancels_the_members_and_resume_gives_the_same_ensemble(reference, config, tmp_path, checkpointed):
+    """The whole ensemble interrupted, before its members' first checkpoints (they start again
+    from scratch on ``--resume``) or after them (they resume from them): either way the
+    ensemble equals the uninterrupted one bit for bit.
     """
     late = tmp_path / "late.yml"  # checkpoint only at the end; checkpoints do not change training
     late.write_text(yaml.safe_dump({**TINY, "checkpoint_freq": BUDGET}))
     out = tmp_path / "ens"
-    proc = start(ensemble_argv(out, late))
+
+    def ready() -> bool:
+        if checkpointed:
+            return all(any((out / f"seed_{s}" / "checkpoints").glob("model_*_steps.json")) for s in SEEDS)
+        return all((out / f"seed_{s}" / "validation.json").is_file() for s in SEEDS)
+
+    proc = start(ensemble_argv(out, config if checkpointed else late))
     try:
-        wait_for(lambda: all((out / f"seed_{s}" / "validation.json").is_file() for s in SEEDS), "both members")
+        wait_for(ready, "both members")
         pids = [p for s in SEEDS for p in worker_pids(out / f"seed_{s}.log")]
         proc.send_signal(signal.SIGTERM)
     finally:
@@ -271,9 +291,14 @@ def test_sigterm_cancels_the_members_and_resume_gives_the_same_ensemble(referenc
     status, err = finish(start(["--out", str(out), "--resume", "--no-progress"]))
     assert status == 0, err
     for s in unfinished:
-        assert "starting this run from scratch" in (out / f"seed_{s}.log").read_text()
+        log = (out / f"seed_{s}.log").read_text()
+        if checkpointed:
+            assert re.search(r"resuming from model_\d+_steps", log) and "not bit for bit" not in log
+        else:
+            assert "starting this run from scratch" in log
     for s in SEEDS:
         assert_same_parameters(out / f"seed_{s}", reference / f"seed_{s}")
+        assert same_curve(out / f"seed_{s}", reference / f"seed_{s}")
     assert (out / "ensemble.yml").is_file()
 
 

@@ -182,47 +182,181 @@ def test_warmup_actions_are_small_not_uniform():
     assert abs(actions.mean()) < 0.02 and 0.08 < actions.std() < 0.12  # uniform on [-1, 1] would have std 0.58
 
 
+def sidecars(folder: Path) -> list[int]:
+    """The steps of the complete checkpoints in ``folder``, oldest first."""
+    return sorted(int(p.name.split("_")[1]) for p in folder.glob("model_*_steps.json"))
+
+
+def without_wall_times(meta: dict) -> dict:
+    """A sidecar or ``validation.json`` without its wall-clock entries (validation points'
+    ``wall_time_s``, the monitor's episode times ``t``): what must match bit for bit.
+    """
+    meta = json.loads(json.dumps(meta))
+    state = meta.get("validation", meta)
+    for point in [*state["curve"], *([state["best"]] if state["best"] else [])]:
+        point.pop("wall_time_s")
+    for info in meta.get("ep_info_buffer", []):
+        info.pop("t")
+    return meta
+
+
+def assert_same_run(a: Path, b: Path) -> None:
+    """Runs ``a`` and ``b`` ended bit for bit alike: the final policy's every tensor, the
+    validation curve, and the last checkpoint's replay buffer, env record, random states and
+    counters.
+    """
+    import torch
+
+    pa, pb = (load_sb3_policy(run / "final_model.zip").policy.state_dict() for run in (a, b))
+    assert pa.keys() == pb.keys()
+    assert [k for k in pa if not torch.equal(pa[k], pb[k])] == []
+    va, vb = (json.loads((run / "validation.json").read_text()) for run in (a, b))
+    assert without_wall_times(va) == without_wall_times(vb)
+    last = sidecars(a / "checkpoints")[-1]
+    assert sidecars(b / "checkpoints")[-1] == last
+    for name in (f"model_replay_buffer_{last}_steps.npz", f"model_state_{last}_steps.npz"):
+        if (a / "checkpoints" / name).exists() or (b / "checkpoints" / name).exists():
+            with np.load(a / "checkpoints" / name) as x, np.load(b / "checkpoints" / name) as y:
+                assert x.files == y.files
+                for k in x.files:
+                    assert x[k].dtype == y[k].dtype and x[k].tobytes() == y[k].tobytes(), (name, k)
+    ma, mb = (json.loads((run / "checkpoints" / f"model_{last}_steps.json").read_text()) for run in (a, b))
+    assert without_wall_times(ma) == without_wall_times(mb)
+
+
+def killed_after(run: Path, steps: int, into: Path) -> Path:
+    """A copy of the finished ``run`` as a kill just after its checkpoint at ``steps`` leaves
+    it: no final model, the later checkpoints without their sidecars, the later validation
+    points and best model still there (the resume sets them back).
+    """
+    import shutil
+
+    shutil.copytree(run, into)
+    (into / "final_model.zip").unlink()
+    for later in [s for s in sidecars(into / "checkpoints") if s > steps]:
+        (into / "checkpoints" / f"model_{later}_steps.json").unlink()
+    return into
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("algo", "extra", "budget", "middle"),
+    [
+        # per-joint SAC (sac.yml): 12 timesteps a decision; learning starts at 120, checkpoints every 240
+        ("sac", {"learning_starts": 120, "checkpoint_freq": 240, "eval_freq": 240}, 720, 240),
+        # TD3 (td3.yml: normal action noise, from numpy's global generator) on 4 episodes
+        ("td3", {"learning_starts": 40, "checkpoint_freq": 120, "eval_freq": 120}, 360, 120),
+        # PPO on 4 episodes: rollouts of 4 x 32 steps, checkpoints every 256
+        (
+            "ppo",
+            {"n_steps": 32, "batch_size": 64, "n_epochs": 2, "checkpoint_freq": 256, "eval_freq": 256},
+            768,
+            256,
+        ),
+    ],
+)
+def test_a_resumed_run_ends_bit_for_bit_as_the_uninterrupted_one(tmp_path, algo, extra, budget, middle, capsys):
+    """2N steps uninterrupted, and N steps, a kill after the checkpoint at N, and --resume to
+    2N: the same policy, validation curve, replay buffer, env record and random states.
+    """
+    cfg = tmp_path / "c.yml"
+    cfg.write_text(
+        yaml.safe_dump({k: v for k, v in {**TINY, **extra}.items() if algo != "ppo" or k != "learning_starts"})
+    )
+    a = tmp_path / "a"
+    argv = ["--algo", algo, "--timesteps", str(budget), "--seed", "2", "--config", str(cfg), "--no-progress"]
+    assert main([*argv, "--out", str(a)]) == 0
+    assert middle in sidecars(a / "checkpoints") and sidecars(a / "checkpoints")[-1] == budget
+    b = killed_after(a, middle, tmp_path / "b")
+    capsys.readouterr()
+    assert main(["--out", str(b), "--resume", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert f"resuming from model_{middle}_steps at {middle} steps" in err and "not bit for bit" not in err
+    assert_same_run(a, b)
+
+
 @pytest.mark.slow
 def test_resume_after_sigkill_continues_from_the_last_checkpoint(tmp_path):
+    """A real ``python -m astsmc_train`` killed with SIGKILL after its first checkpoint, then
+    ``--resume``: it ends bit for bit as the same command run without interruption.
+    """
     out = tmp_path / "run"
-    cfg = write_config(tmp_path / "c.yml", checkpoint_freq=200, eval_freq=100000)
-    cmd = [
-        sys.executable,
-        "-m",
-        "astsmc_train",
-        "--algo",
-        "sac",
-        "--timesteps",
-        "100000",
-        "--out",
-        str(out),
-        "--config",
-        str(cfg),
-        "--no-progress",
-    ]
+    cfg = write_config(tmp_path / "c.yml", checkpoint_freq=120, eval_freq=600)
+    argv = ["-m", "astsmc_train", "--algo", "sac", "--timesteps", "1800", "--config", str(cfg), "--no-progress"]
+    cmd = [sys.executable, *argv, "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.time() + 300
-        while time.time() < deadline and not list((out / "checkpoints").glob("model_*_steps.json")):
-            time.sleep(0.2)
-        time.sleep(1.0)
+        while time.time() < deadline and not sidecars(out / "checkpoints"):
+            time.sleep(0.1)
+        time.sleep(0.5)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
-    assert not (out / "final_model.zip").exists()
-    done = sorted(int(p.name.split("_")[1]) for p in (out / "checkpoints").glob("model_*_steps.json"))
+    assert not (out / "final_model.zip").exists(), "killed too late: the run had finished"
+    done = sidecars(out / "checkpoints")
     assert done, "no checkpoint before the kill"
-    # resume, with a smaller total so that the test ends quickly: it continues from the checkpoint
-    cfg_path = out / "config.yml"
-    config = yaml.safe_load(cfg_path.read_text())
-    config["n_timesteps"] = done[-1] + 400
-    cfg_path.write_text(yaml.safe_dump(config))
     res = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
-    assert "resuming from model_" in res.stderr
-    final = load_sb3_policy(out / "final_model.zip")
-    assert final.num_timesteps >= done[-1] + 400 - 4
+    assert f"resuming from model_{done[-1]}_steps" in res.stderr and "not bit for bit" not in res.stderr
+    reference = tmp_path / "reference"
+    res = subprocess.run([sys.executable, *argv, "--out", str(reference)], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert load_sb3_policy(out / "final_model.zip").num_timesteps == 1800
+    assert_same_run(out, reference)
+
+
+@pytest.mark.parametrize("per_joint", [False, True])
+def test_the_episode_record_replays_the_env_bit_for_bit(per_joint):
+    """Episodes that fail at different times (pure RL pushed hard) with measurement noise: a
+    fresh env, and one already used (as after a failed resume), put back by replaying the
+    record at step 250, go on exactly as the original env, step by step.
+    """
+    from astsmc_baselines.residual import make_residual_vector_env
+    from astsmc_train.vec_env import NativeVecEnv, PerJointVecEnv
+
+    def make():
+        venv = make_residual_vector_env(num_envs=5, base=False, decision_period=20, obs_noise=0.05)
+        env = PerJointVecEnv(venv) if per_joint else NativeVecEnv(venv)
+        env.seed(11)
+        return env
+
+    rng = np.random.default_rng(0)
+    actions = np.clip(rng.normal(0.6, 0.5, size=(550, 5, 3)), -1, 1).astype(np.float32)
+    shaped = actions.reshape(550, -1, 1) if per_joint else actions
+    original = make()
+    obs = original.reset()
+    for a in shaped[:250]:
+        obs, *_ = original.step(a)
+    record = original.record()
+    assert 0 < len(record.actions) < 250 and len(set(record.starts)) > 2  # staggered episodes, the log trimmed
+    fresh, used = make(), make()
+    used.reset()
+    for a in shaped[:37]:
+        used.step(-a)
+    for env in (fresh, used):
+        replayed, as_recorded = env.replay(record)
+        assert as_recorded and replayed.tobytes() == obs.tobytes()
+
+    def terminal(info):
+        return info["terminal_observation"].tobytes() if "terminal_observation" in info else None
+
+    ended = 0
+    for a in shaped[250:]:
+        (o, r, d, infos), *others = [env.step(a) for env in (original, fresh, used)]
+        ended += int(d.sum())
+        for o2, r2, d2, infos2 in others:
+            assert o2.tobytes() == o.tobytes() and r2.tobytes() == r.tobytes() and (d2 == d).all()
+            assert [terminal(i) for i in infos2] == [terminal(i) for i in infos]
+    assert ended > 3
+    last = original.record()
+    for env in (fresh, used):
+        mine = env.record()
+        assert mine.actions.tobytes() == last.actions.tobytes() and (mine.starts == last.starts).all()
+        assert mine.rngs == last.rngs
+    wrong = record._replace(starts=np.zeros_like(record.starts))  # as if no episode had restarted
+    assert make().replay(wrong)[1] is False
 
 
 @pytest.mark.parametrize(

@@ -307,7 +307,7 @@ def test_a_pickled_replay_buffer_is_never_opened(killed, marker, capsys):
     (folder / "model_replay_buffer_300_steps.npz").unlink()  # only the pickle is left for 300
     model, found, _ = resume_latest(killed)
     err = capsys.readouterr().err
-    assert found.steps == 200 and model.replay_buffer.pos == 200 // 2 - 1  # 99 steps of 2 sub-envs stored
+    assert found.steps == 200 and model.replay_buffer.pos == 200 // 2  # 100 steps of 2 sub-envs, the last one too
     assert "skipping checkpoint model_300_steps: ValueError" in err and "model_replay_buffer_300_steps.npz" in err
     assert not marker.exists()
 
@@ -331,9 +331,9 @@ def rewrite_npz(path: Path, **arrays) -> None:
         ),
         (
             lambda a, m: {**a, "observations": a["observations"].astype(np.float64)},
-            "observations: expected float32 of shape (149, 2, 33), got float64 (149, 2, 33)",
+            "observations: expected float32 of shape (150, 2, 33), got float64 (150, 2, 33)",
         ),
-        (lambda a, m: {**a, "actions": a["actions"][:10]}, "actions: expected float32 of shape (149, 2, 3)"),
+        (lambda a, m: {**a, "actions": a["actions"][:10]}, "actions: expected float32 of shape (150, 2, 3)"),
         (lambda a, m: {k: v for k, v in a.items() if k != "dones"}, "expected ['actions', 'dones'"),
         (lambda a, m: {**a, "extra": np.zeros(3)}, "9 members, more than the limit of 8"),
         (lambda a, m: {**{k: v for k, v in a.items() if k != "dones"}, "extra": a["dones"]}, "'extra'"),
@@ -372,6 +372,154 @@ def test_the_buffer_restores_exactly(killed):
     assert model._n_updates == json.loads((killed / "checkpoints" / "model_300_steps.json").read_text())["n_updates"]
 
 
+# ---------------------------------------------------------------- hostile env and random states
+
+
+def state_file(run: Path, steps: int = 300) -> Path:
+    return run / "checkpoints" / f"model_state_{steps}_steps.npz"
+
+
+def nan_at_start(a: np.ndarray) -> np.ndarray:
+    a = a.copy()
+    a.reshape(-1)[0] = np.nan
+    return a
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            lambda a, m: {**a, "last_obs": np.array([Payload(m)] * 2, dtype=object)},
+            "last_obs: Object arrays cannot be loaded when allow_pickle=False",
+        ),
+        (lambda a, m: {**a, "last_obs": a["last_obs"][:1]}, "last_obs: expected float32 of shape (2, 33), got"),
+        (lambda a, m: {**a, "last_obs": nan_at_start(a["last_obs"])}, "last_obs: expected finite values"),
+        (lambda a, m: {**a, "env_actions": nan_at_start(a["env_actions"])}, "env_actions: expected finite values"),
+        (
+            lambda a, m: {**a, "env_actions": np.zeros((2001, 2, 3), np.float32)},
+            "env_actions: expected float32 of shape (L, 2, 3) with L <= 2000 (one episode), got (2001, 2, 3)",
+        ),
+        (lambda a, m: {**a, "env_actions": a["env_actions"][..., :2]}, "env_actions: expected float32 of shape"),
+        (
+            lambda a, m: {**a, "env_actions": np.zeros((10**6, 2, 3), np.float32)},
+            "the file is 23 MiB, more than the limit of 1 MiB",
+        ),
+        (lambda a, m: {**a, "env_starts": a["env_starts"] + 1000}, "env_starts: expected steps from 0 to 150"),
+        (lambda a, m: {**a, "torch_rng": a["torch_rng"].astype(np.int64)}, "torch_rng: expected uint8 of shape"),
+        (lambda a, m: {**a, "numpy_rng_key": np.zeros(624, np.uint32)}, "numpy_rng_key: all zero"),
+        (lambda a, m: {**a, "python_rng": np.full(625, 700, np.uint32)}, "python_rng: expected a position of at most"),
+        (lambda a, m: {**a, "monitor_lengths": -a["monitor_lengths"] - 1}, "monitor_lengths: expected non-negative"),
+        (lambda a, m: {k: v for k, v in a.items() if k != "torch_rng"}, "arrays: missing ['torch_rng'], unexpected []"),
+        (lambda a, m: {**a, "extra": np.zeros(3)}, "10 members, more than the limit of 9"),
+    ],
+)
+def test_a_bad_state_file_is_skipped(killed, marker, change, message, capsys):
+    """A hostile or corrupt env and random state is one line naming the file and the array,
+    before anything is replayed or set; the checkpoint before it is resumed.
+    """
+    path = state_file(killed)
+    rewrite_npz(path, **change(buffer_arrays(path), marker))
+    model, found, _ = resume_latest(killed)
+    err = capsys.readouterr().err
+    assert found.steps == 200 and model.num_timesteps == 200
+    assert err.count("\n") == 1, err
+    assert f"skipping checkpoint model_300_steps: ValueError: checkpoint file {str(path)!r}: " in err and message in err
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda m: {**m, "numpy_rng": {**m["numpy_rng"], "pos": 625}}, "numpy_rng: expected MT19937's pos"),
+        (lambda m: {**m, "numpy_rng": {**m["numpy_rng"], "cached_gaussian": "0"}}, "numpy_rng: expected MT19937's"),
+        (lambda m: {**m, "python_rng": {"version": 2, "gauss_next": None}}, "python_rng: expected version 3"),
+        (lambda m: {**m, "env": {**m["env"], "rngs": [{"bit_generator": "MT19937"}] * 2}}, "env.rngs[0]: expected"),
+        (lambda m: {**m, "env": {**m["env"], "rngs": m["env"]["rngs"][:1]}}, "env.rngs: expected 2 generator states"),
+        (lambda m: {**m, "env": {**m["env"], "episode_count": -1}}, "env: episode_count: expected a non-negative"),
+        (lambda m: {**m, "ep_info_buffer": [{"r": "x", "l": 1, "t": 0.0}]}, "ep_info_buffer[0]: expected numbers"),
+        (lambda m: {**m, "ep_info_buffer": [{"r": 0.0, "l": 1, "t": 0.0}] * 101}, "more than stats_window_size 100"),
+        (lambda m: {**m, "ep_success_buffer": [1]}, "ep_success_buffer: expected a list of true or false"),
+        (lambda m: {k: v for k, v in m.items() if k != "env"}, "env: expected a mapping of episode_count and rngs"),
+    ],
+)
+def test_bad_state_entries_in_a_sidecar_are_skipped(killed, change, message, capsys):
+    path = killed / "checkpoints" / "model_300_steps.json"
+    path.write_text(json.dumps(change(json.loads(path.read_text()))))
+    model, found, _ = resume_latest(killed)
+    err = capsys.readouterr().err
+    assert found.steps == 200 and model.num_timesteps == 200
+    assert err.count("\n") == 1 and "skipping checkpoint model_300_steps: ValueError: " in err and message in err
+
+
+def test_a_bad_state_file_loses_nothing(killed, marker, capsys):
+    """Through the command line: the run resumes from the checkpoint before the bad one and
+    finishes; the bad checkpoint's files are set aside unchanged, not deleted.
+    """
+    path = state_file(killed)
+    rewrite_npz(path, **{**buffer_arrays(path), "last_obs": np.array([Payload(marker)] * 2, dtype=object)})
+    kept = {p.name: p.read_bytes() for p in (killed / "checkpoints").glob("*_300_steps.*")}
+    assert len(kept) == 5
+    assert cli("--out", str(killed), "--resume") == 0
+    err = capsys.readouterr().err
+    assert "skipping checkpoint model_300_steps: ValueError: " in err and "resuming from model_200_steps" in err
+    discarded = killed / "checkpoints" / "discarded"
+    assert {name: (discarded / name).read_bytes() for name in kept} == kept
+    assert load_sb3_policy(killed / "final_model.zip").num_timesteps == 300
+    assert not marker.exists()
+
+
+def test_the_env_and_random_states_restore_exactly(killed, capsys):
+    """What the state file holds is what the resumed model has: the replayed env gives the
+    saved last observation bit for bit, and the random states are the saved ones.
+    """
+    model, found, _ = resume_latest(killed)
+    assert found.steps == 300 and capsys.readouterr().err == ""
+    saved = buffer_arrays(state_file(killed))
+    meta = json.loads((killed / "checkpoints" / "model_300_steps.json").read_text())
+    assert model._last_obs.tobytes() == saved["last_obs"].tobytes()
+    np.testing.assert_array_equal(model._last_episode_starts, saved["last_episode_starts"])
+    assert torch.equal(torch.get_rng_state(), torch.from_numpy(saved["torch_rng"]))
+    _, key, pos, *_ = np.random.get_state()  # noqa: NPY002 - the global state SB3 draws from
+    np.testing.assert_array_equal(key, saved["numpy_rng_key"])
+    assert pos == meta["numpy_rng"]["pos"]
+    np.testing.assert_array_equal(model.env.episode_lengths, saved["monitor_lengths"])
+    record = model.env.venv.record()  # the env goes on recording from where the checkpoint was
+    np.testing.assert_array_equal(record.actions, saved["env_actions"])
+    assert record.rngs == meta["env"]["rngs"]
+
+
+def test_an_env_replay_that_differs_resumes_with_a_notice(killed, capsys):
+    """A replay that does not give the saved observation (another machine's numerics, or an
+    edited file) resumes from the replayed env, not bit for bit, and says so.
+    """
+    path = state_file(killed)
+    arrays = buffer_arrays(path)
+    arrays["last_obs"] = np.nextafter(arrays["last_obs"], np.float32(np.inf))
+    rewrite_npz(path, **arrays)
+    model, found, _ = resume_latest(killed)
+    err = capsys.readouterr().err
+    assert found.steps == 300 and err.count("\n") == 1
+    assert "model_300_steps: replaying the training env did not reproduce its last observation" in err
+    assert model._last_obs.tobytes() != arrays["last_obs"].tobytes()  # the replayed one
+
+
+def test_a_checkpoint_of_format_1_resumes_with_a_notice(killed, capsys):
+    """A checkpoint written before the env and random states were saved still loads: the
+    run resumes from it as it did then (new episodes, not bit for bit), and says so.
+    """
+    path = killed / "checkpoints" / "model_300_steps.json"
+    meta = json.loads(path.read_text())
+    state = ("numpy_rng", "python_rng", "env", "ep_info_buffer", "ep_success_buffer")
+    path.write_text(json.dumps({**{k: v for k, v in meta.items() if k not in state}, "format": 1}))
+    state_file(killed).unlink()
+    model, found, _ = resume_latest(killed)
+    err = capsys.readouterr().err
+    assert found.steps == 300 and model.num_timesteps == 300 and model._last_obs is None  # SB3 resets the env
+    assert err.count("\n") == 1 and "checkpoint model_300_steps has no env and random states (format 1" in err
+    assert cli("--out", str(killed), "--resume") == 0  # and it trains on
+    assert "resuming from model_300_steps" in capsys.readouterr().err
+
+
 # ---------------------------------------------------------------- hostile sidecars
 
 
@@ -383,7 +531,7 @@ def test_the_buffer_restores_exactly(killed):
         (lambda m: {**m, "n_updates": -1}, "n_updates: expected a non-negative integer, got -1"),
         (lambda m: {**m, "episode_num": 1.5}, "episode_num: expected a non-negative integer"),
         (lambda m: {**m, "replay_buffer": "yes"}, "replay_buffer: expected true or false"),
-        (lambda m: {**m, "format": 99}, "format: expected 1, got 99"),
+        (lambda m: {**m, "format": 99}, "format: expected one of [1, 2], got 99"),
         (lambda m: {**m, "algorithm": "ResidualPPO"}, "algorithm: expected 'ResidualSAC'"),
         (lambda m: {**m, "warmup_rng": {"bit_generator": "MT19937"}}, "warmup_rng: expected null or a PCG64 state"),
         (lambda m: {**m, "validation": {"curve": "x", "best": None}}, "validation: expected a mapping of 'curve'"),
@@ -494,6 +642,7 @@ def test_resume_after_a_kill_drops_later_points_and_restores_the_best_model(kill
         "best_model_300_steps.zip",
         "model_300_steps.zip",
         "model_replay_buffer_300_steps.npz",
+        "model_state_300_steps.npz",
     ]
     assert "dropped 3 validation point(s) made after the checkpoint at 200 steps" in capsys.readouterr().err
     # and through the command line, to the end of the budget
@@ -520,7 +669,7 @@ def test_resume_without_a_checkpoint_starts_over_with_an_empty_curve(killed, cap
     curve = json.loads((killed / "validation.json").read_text())["curve"]
     assert [p["timesteps"] for p in curve] == [2, 60]  # the old curve is gone
     assert not list((killed / "checkpoints").glob("model_*_steps.zip"))
-    assert len(list((killed / "checkpoints" / "discarded").iterdir())) == 9
+    assert len(list((killed / "checkpoints" / "discarded").iterdir())) == 12
 
 
 def test_resume_on_a_finished_run_changes_nothing(base_run, capsys):
@@ -630,8 +779,8 @@ def test_a_budget_within_learning_starts_warns(tmp_path, capsys):
 
 
 def test_checkpoint_layout_of_a_run(base_run):
-    """What a checkpoint holds: SB3's zip, the buffer's filled rows, the best model then, the
-    sidecar; the snapshot of the curve ends at the checkpoint.
+    """What a checkpoint holds: SB3's zip, the buffer's filled rows, the env and random
+    states, the best model then, the sidecar; the snapshot of the curve ends at the checkpoint.
     """
     folder = base_run / "checkpoints"
     assert sorted(p.name for p in folder.glob("*.json")) == [f"model_{n}_steps.json" for n in (100, 200, 300)]
@@ -639,6 +788,9 @@ def test_checkpoint_layout_of_a_run(base_run):
         assert Checkpoint(folder, steps).model.is_file() and Checkpoint(folder, steps).best.is_file()
         meta = json.loads((folder / f"model_{steps}_steps.json").read_text())
         assert meta["num_timesteps"] == steps and meta["replay_buffer"] and meta["best_model"]
+        assert meta["format"] == 2 and len(meta["env"]["rngs"]) == 2  # one generator state per episode
+        state = buffer_arrays(Checkpoint(folder, steps).state)
+        assert state["last_obs"].shape == (2, 33) and state["env_actions"].shape == (steps // 2, 2, 3)
         assert all(p["timesteps"] <= steps for p in meta["validation"]["curve"])
         arrays = buffer_arrays(folder / f"model_replay_buffer_{steps}_steps.npz")
         assert arrays["observations"].shape[0] == int(arrays["pos"]) and not arrays["full"]

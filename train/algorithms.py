@@ -21,6 +21,20 @@ from stable_baselines3 import PPO, SAC, TD3
 __all__ = ["ALGORITHMS", "ResidualPPO", "ResidualSAC", "ResidualTD3", "zero_last_layer"]
 
 
+class RolloutStartMixin:
+    """Keep torch's random state as each rollout begins (``_rollout_torch_rng``), before gSDE
+    draws its noise: what a checkpoint at the rollout's start saves, so that the resumed
+    rollout draws the same noise (:class:`astsmc_train.checkpoints.CheckpointCallback`).
+    """
+
+    def collect_rollouts(self, *args: Any, **kwargs: Any) -> Any:
+        self._rollout_torch_rng = th.get_rng_state()
+        return super().collect_rollouts(*args, **kwargs)  # type: ignore[misc]
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_rollout_torch_rng"]  # type: ignore[misc]
+
+
 class DoNoHarmMixin:
     """Small zero-mean warm-up actions instead of uniform samples (off-policy algorithms)."""
 
@@ -58,15 +72,15 @@ def zero_last_layer(model: Any, initial_std: float | None = None) -> None:
                 model.policy.log_std.fill_(math.log(initial_std))
 
 
-class ResidualSAC(DoNoHarmMixin, SAC):
+class ResidualSAC(RolloutStartMixin, DoNoHarmMixin, SAC):
     """SAC with small warm-up actions."""
 
 
-class ResidualTD3(DoNoHarmMixin, TD3):
+class ResidualTD3(RolloutStartMixin, DoNoHarmMixin, TD3):
     """TD3 with small warm-up actions."""
 
 
-class ResidualPPO(PPO):
+class ResidualPPO(RolloutStartMixin, PPO):
     """PPO (on-policy: no warm-up buffer; the zeroed last layer does the "no harm")."""
 
 

@@ -10,10 +10,29 @@ A checkpoint at ``N`` SB3 timesteps is, in ``OUT/checkpoints/``:
 * ``model_replay_buffer_N_steps.npz`` (SAC, TD3): the replay buffer's filled rows as plain
   arrays, with ``pos`` and ``full``, read with ``np.load(allow_pickle=False)`` and checked,
   array by array, against the shapes and dtypes of the freshly built model's buffer;
+* ``model_state_N_steps.npz``: the rest of what the training's continuation depends on, as
+  plain arrays (read with ``allow_pickle=False``): torch's, numpy's and Python's global random
+  states, SB3's ``_last_obs`` and ``_last_episode_starts``, the ``VecMonitor``'s running
+  episode returns and lengths, and the training env's :class:`~astsmc_train.vec_env.EpisodeRecord`
+  (the actions since its current episodes began);
 * ``best_model_N_steps.zip``: ``best_model.zip`` as it was at the checkpoint (if any);
 * ``model_N_steps.json``, written last: the counters ``learn(reset_num_timesteps=False)``
-  goes on from (``num_timesteps``, ``_n_updates``, ``_episode_num``, the warm-up RNG), and the
-  validation curve as it was at the checkpoint. A checkpoint exists when this file does.
+  goes on from (``num_timesteps``, ``_n_updates``, ``_episode_num``, the warm-up RNG), the
+  scalars of the random states, the env rows' generator states before their episodes, the
+  episode count and SB3's episode-info buffer, and the validation curve as it was at the
+  checkpoint. A checkpoint exists when this file does.
+
+A checkpoint is taken between two iterations of SB3's ``learn`` loop (at the start of a
+rollout, or at the end of training), when the last rollout has been stored and trained on, so
+that the resumed ``learn`` goes on exactly as the uninterrupted one: the model, buffer, random
+states and counters are set back, and the training env is put back by
+:meth:`~astsmc_train.vec_env.NativeVecEnv.replay` (its episodes drawn again and stepped with
+the recorded actions: at most one episode of env steps), checked against the saved
+``_last_obs``. A resumed run then ends bit for bit as the uninterrupted one (tested: SAC, TD3
+and PPO, also after a SIGKILL), on the same machine and library versions; if the replay does not
+reproduce the saved observation (another machine's numerics), the run resumes from the
+replayed env with a one-line notice. A checkpoint of format 1 (before these states were
+saved) still resumes, as it did then: the env starts new episodes, with a one-line notice.
 
 On ``--resume`` the model is rebuilt from the run's ``config.yml`` exactly as a fresh run
 builds it, then the newest checkpoint that passes every check is loaded into it; a corrupt,
@@ -32,6 +51,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import random
 import re
 import shutil
 import sys
@@ -50,6 +70,7 @@ from astsmc_eval.io import lock_folder as _lock_folder
 from astsmc_eval.models import check_zip
 from astsmc_train.callbacks import ValidationCallback, check_validation_state
 from astsmc_train.files import MAX_VALIDATION_BYTES, describe, read_json
+from astsmc_train.vec_env import EpisodeRecord, NativeVecEnv
 
 __all__ = [
     "FORMAT",
@@ -66,14 +87,15 @@ __all__ = [
     "start_over",
 ]
 
-FORMAT = 1  #: the version of the sidecar's layout
+FORMAT = 2  #: the version of the sidecar's layout (2: with the state file and the random states)
+FORMATS = (1, 2)  #: the versions that load (1: no state file; resumes, not bit for bit)
 #: the replay buffer's arrays a checkpoint keeps (those the buffer has)
 BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 #: the largest sidecar [bytes] (its validation curve is a few hundred bytes a point)
 MAX_SIDECAR_BYTES = 16 * 2**20
 #: members of an SB3 zip that are not state dicts (never read on resume)
 _OTHER_MEMBERS = {"data", "_stable_baselines3_version", "system_info.txt"}
-_FILE = re.compile(r"(?:model|model_replay_buffer|best_model)_(\d+)_steps\.(?:zip|json|npz|pkl)")
+_FILE = re.compile(r"(?:model|model_replay_buffer|model_state|best_model)_(\d+)_steps\.(?:zip|json|npz|pkl)")
 _SIDECAR = re.compile(r"model_(\d+)_steps\.json")
 
 
@@ -109,6 +131,11 @@ class Checkpoint:
         return self.folder / f"model_replay_buffer_{self.steps}_steps.npz"
 
     @property
+    def state(self) -> Path:
+        """The random states, SB3's last observation and the env's record (format 2)."""
+        return self.folder / f"model_state_{self.steps}_steps.npz"
+
+    @property
     def best(self) -> Path:
         """``best_model.zip`` as it was at the checkpoint."""
         return self.folder / f"best_model_{self.steps}_steps.zip"
@@ -142,17 +169,75 @@ def _save_buffer(buffer: Any, path: str) -> None:
         np.savez(f, pos=np.int64(buffer.pos), full=np.bool_(buffer.full), **arrays)
 
 
-def save_checkpoint(model: Any, folder: Path, validation: dict[str, Any], best_model: Path) -> Checkpoint:
+def _training_env(model: Any) -> tuple[Any, NativeVecEnv]:
+    """The model's ``VecMonitor`` and the :class:`NativeVecEnv` it wraps (the training env
+    ``astsmc_train.cli.build`` makes).
+
+    Raises:
+        TypeError: for another env.
+    """
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    env = model.env
+    if not (isinstance(env, VecMonitor) and isinstance(env.venv, NativeVecEnv)):
+        raise TypeError(f"a checkpoint needs the training env VecMonitor(NativeVecEnv), got {env!r}")
+    return env, env.venv
+
+
+def _state(model: Any, torch_rng: Any = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The state file's arrays and the sidecar's entries of the training's state beyond the
+    model and its buffer (module docstring); ``torch_rng`` is torch's state to save (None: now).
+    """
+    import torch as th
+
+    monitor, venv = _training_env(model)
+    record = venv.record()
+    _, key, pos, has_gauss, cached = np.random.get_state(legacy=True)  # noqa: NPY002 - SB3 draws from it
+    version, internal, gauss_next = random.getstate()
+    torch_rng = th.get_rng_state() if torch_rng is None else torch_rng
+    arrays = {
+        "torch_rng": torch_rng.numpy().astype(np.uint8),
+        "numpy_rng_key": np.asarray(key, dtype=np.uint32),
+        "python_rng": np.asarray(internal, dtype=np.uint32),  # MT19937's 624 words and its position
+        "last_obs": np.asarray(model._last_obs),
+        "last_episode_starts": np.asarray(model._last_episode_starts, dtype=np.bool_),
+        "monitor_returns": np.asarray(monitor.episode_returns, dtype=np.float32),
+        "monitor_lengths": np.asarray(monitor.episode_lengths, dtype=np.int32),
+        "env_actions": record.actions,
+        "env_starts": record.starts,
+    }
+    meta = {
+        "numpy_rng": {"pos": int(pos), "has_gauss": int(has_gauss), "cached_gaussian": float(cached)},
+        "python_rng": {"version": int(version), "gauss_next": gauss_next},
+        "env": {"episode_count": int(monitor.episode_count), "rngs": record.rngs},
+        "ep_info_buffer": [{"r": float(e["r"]), "l": int(e["l"]), "t": float(e["t"])} for e in model.ep_info_buffer],
+        "ep_success_buffer": [bool(x) for x in model.ep_success_buffer],
+    }
+    return arrays, meta
+
+
+def _save_state(arrays: dict[str, np.ndarray], path: str) -> None:
+    with open(path, "wb") as f:
+        np.savez(f, **arrays)
+
+
+def save_checkpoint(
+    model: Any, folder: Path, validation: dict[str, Any], best_model: Path, torch_rng: Any = None
+) -> Checkpoint:
     """Write the checkpoint of ``model`` at its ``num_timesteps`` (see the module docstring);
-    ``validation`` is the validation state now, ``best_model`` the run's ``best_model.zip``.
+    ``validation`` is the validation state now, ``best_model`` the run's ``best_model.zip``,
+    ``torch_rng`` torch's random state to save (None: torch's state now). Call it between two
+    iterations of SB3's ``learn`` loop (as :class:`CheckpointCallback` does).
     """
     ckpt = Checkpoint(folder, int(model.num_timesteps))
     folder.mkdir(parents=True, exist_ok=True)
     ckpt.sidecar.unlink(missing_ok=True)  # until it is written again, the checkpoint does not exist
+    arrays, state = _state(model, torch_rng)
     write_with(ckpt.model, lambda tmp: model.save(tmp))
     off_policy = getattr(model, "replay_buffer", None) is not None
     if off_policy:
         write_with(ckpt.buffer, lambda tmp: _save_buffer(model.replay_buffer, tmp))
+    write_with(ckpt.state, lambda tmp: _save_state(arrays, tmp))
     has_best = validation["best"] is not None and best_model.is_file()
     if has_best:
         write_with(ckpt.best, lambda tmp: shutil.copyfile(best_model, tmp))
@@ -168,6 +253,7 @@ def save_checkpoint(model: Any, folder: Path, validation: dict[str, Any], best_m
         "warmup_rng": rng.bit_generator.state if rng is not None else None,
         "replay_buffer": off_policy,
         "best_model": has_best,
+        **state,
         "validation": json.loads(json.dumps(validation)),  # a copy
     }
     write_json_atomic(ckpt.sidecar, meta)
@@ -188,6 +274,78 @@ def _flag(meta: dict[str, Any], key: str, where: str) -> bool:
     return value
 
 
+def _is_number(x: Any) -> bool:
+    """A finite JSON number (not a bool)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
+
+
+def _is_pcg64(state: Any) -> bool:
+    """Whether ``state`` is a PCG64 ``bit_generator.state`` of plain ints."""
+    return (
+        isinstance(state, dict)
+        and set(state) == {"bit_generator", "state", "has_uint32", "uinteger"}
+        and state["bit_generator"] == "PCG64"
+        and isinstance(state["state"], dict)
+        and set(state["state"]) == {"state", "inc"}
+        and all(type(v) is int and 0 <= v < 2**128 for v in state["state"].values())
+        and state["has_uint32"] in (0, 1)
+        and type(state["has_uint32"]) is int
+        and type(state["uinteger"]) is int
+        and 0 <= state["uinteger"] < 2**32
+    )
+
+
+def _check_state_entries(meta: dict[str, Any], where: str) -> None:
+    """The format-2 entries of a sidecar (the random states' scalars, the env rows' generator
+    states, the episode count and SB3's episode-info buffers), checked for types and ranges.
+    """
+    rng = meta.get("numpy_rng")
+    if not (
+        isinstance(rng, dict)
+        and set(rng) == {"pos", "has_gauss", "cached_gaussian"}
+        and type(rng["pos"]) is int
+        and 0 <= rng["pos"] <= 624
+        and type(rng["has_gauss"]) is int
+        and rng["has_gauss"] in (0, 1)
+        and _is_number(rng["cached_gaussian"])
+    ):
+        raise ValueError(
+            f"{where}: numpy_rng: expected MT19937's pos, has_gauss and cached_gaussian, got {str(rng)[:80]!r}"
+        )
+    rng = meta.get("python_rng")
+    if not (
+        isinstance(rng, dict)
+        and set(rng) == {"version", "gauss_next"}
+        and rng["version"] == 3
+        and type(rng["version"]) is int
+        and (rng["gauss_next"] is None or _is_number(rng["gauss_next"]))
+    ):
+        raise ValueError(f"{where}: python_rng: expected version 3 and gauss_next, got {str(rng)[:80]!r}")
+    env = meta.get("env")
+    if not (isinstance(env, dict) and set(env) == {"episode_count", "rngs"} and isinstance(env["rngs"], list)):
+        raise ValueError(f"{where}: env: expected a mapping of episode_count and rngs, got {str(env)[:80]!r}")
+    _count(env, "episode_count", f"{where}: env")
+    for i, state in enumerate(env["rngs"]):
+        if not _is_pcg64(state):
+            raise ValueError(f"{where}: env.rngs[{i}]: expected a PCG64 state, got {str(state)[:80]!r}")
+    infos = meta.get("ep_info_buffer")
+    if not isinstance(infos, list):
+        raise ValueError(f"{where}: ep_info_buffer: expected a list, got {str(infos)[:80]!r}")
+    for i, e in enumerate(infos):
+        if not (
+            isinstance(e, dict)
+            and set(e) == {"r", "l", "t"}
+            and _is_number(e["r"])
+            and _is_number(e["t"])
+            and type(e["l"]) is int
+            and e["l"] >= 0
+        ):
+            raise ValueError(f"{where}: ep_info_buffer[{i}]: expected numbers r, t and a count l, got {str(e)[:80]!r}")
+    success = meta.get("ep_success_buffer")
+    if not (isinstance(success, list) and all(isinstance(x, bool) for x in success)):
+        raise ValueError(f"{where}: ep_success_buffer: expected a list of true or false, got {str(success)[:80]!r}")
+
+
 def read_sidecar(ckpt: Checkpoint, model: Any) -> dict[str, Any]:
     """The checkpoint's sidecar, type-checked against ``model`` (a fresh model of the run).
 
@@ -198,8 +356,8 @@ def read_sidecar(ckpt: Checkpoint, model: Any) -> dict[str, Any]:
     meta = read_json(ckpt.sidecar, MAX_SIDECAR_BYTES, where)  # a regular file, at most the limit read
     if not isinstance(meta, dict):
         raise ValueError(f"{where}: expected a JSON mapping, got {type(meta).__name__}")
-    if meta.get("format") != FORMAT:
-        raise ValueError(f"{where}: format: expected {FORMAT}, got {meta.get('format')!r}")
+    if meta.get("format") not in FORMATS or type(meta.get("format")) is not int:
+        raise ValueError(f"{where}: format: expected one of {list(FORMATS)}, got {meta.get('format')!r}")
     if meta.get("algorithm") != type(model).__name__:
         raise ValueError(f"{where}: algorithm: expected {type(model).__name__!r}, got {meta.get('algorithm')!r}")
     if _count(meta, "num_timesteps", where) != ckpt.steps:
@@ -224,20 +382,10 @@ def read_sidecar(ckpt: Checkpoint, model: Any) -> dict[str, Any]:
     if best != (state["best"] is not None):
         raise ValueError(f"{where}: best_model: {best}, but the curve's best is {state['best']!r}")
     rng = meta.get("warmup_rng")
-    if rng is not None:
-        ok = (
-            isinstance(rng, dict)
-            and set(rng) == {"bit_generator", "state", "has_uint32", "uinteger"}
-            and rng["bit_generator"] == "PCG64"
-            and isinstance(rng["state"], dict)
-            and set(rng["state"]) == {"state", "inc"}
-            and all(type(v) is int and 0 <= v < 2**128 for v in rng["state"].values())
-            and type(rng["has_uint32"]) is int
-            and type(rng["uinteger"]) is int
-            and 0 <= rng["uinteger"] < 2**32
-        )
-        if not ok:
-            raise ValueError(f"{where}: warmup_rng: expected null or a PCG64 state, got {str(rng)[:80]!r}")
+    if rng is not None and not _is_pcg64(rng):
+        raise ValueError(f"{where}: warmup_rng: expected null or a PCG64 state, got {str(rng)[:80]!r}")
+    if meta["format"] >= 2:
+        _check_state_entries(meta, where)
     return meta
 
 
@@ -287,8 +435,10 @@ def _check_model_zip(model: Any, path: Path, where: str) -> None:
         raise ValueError(f"{where}: missing member(s) {missing}")
 
 
-def _load_buffer(model: Any, path: Path, where: str) -> None:
-    """Copy the ``.npz`` buffer into ``model.replay_buffer`` once every array has passed."""
+def _load_buffer(model: Any, path: Path, where: str, cut: bool) -> None:
+    """Copy the ``.npz`` buffer into ``model.replay_buffer`` once every array has passed;
+    ``cut``: end its last trajectory (the env will not continue it).
+    """
     buffer = model.replay_buffer
     fresh = _buffer_arrays(buffer)
     limit = sum(a.nbytes for a in fresh.values()) + 2**20  # the arrays in full, and the zip's own bytes
@@ -318,8 +468,108 @@ def _load_buffer(model: Any, path: Path, where: str) -> None:
     for name, a in loaded.items():
         fresh[name][:rows] = a
     buffer.pos, buffer.full = pos % size, full or pos == size
-    if buffer.optimize_memory_usage and (buffer.pos > 0 or buffer.full):  # SB3's cut of the last trajectory
+    if cut and buffer.optimize_memory_usage and (buffer.pos > 0 or buffer.full):  # SB3's cut of the last trajectory
         buffer.dones[(buffer.pos - 1) % size] = True
+
+
+def _array(npz: Any, name: str, dtype: Any, shape: tuple[int, ...] | None, where: str) -> np.ndarray:
+    """``npz[name]``, which must have ``dtype`` and ``shape`` (None: any)."""
+    try:
+        a = npz[name]  # allow_pickle=False: an object array raises here
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(f"{where}: {name}: {e}") from None
+    if a.dtype != np.dtype(dtype) or (shape is not None and a.shape != shape):
+        expected = f"{np.dtype(dtype)} of shape {shape}" if shape is not None else np.dtype(dtype)
+        raise ValueError(f"{where}: {name}: expected {expected}, got {a.dtype} {a.shape}")
+    return a
+
+
+def _finite(a: np.ndarray, name: str, where: str) -> None:
+    if not np.isfinite(a).all():
+        raise ValueError(f"{where}: {name}: expected finite values, got NaN or inf")
+
+
+def _load_state(model: Any, ckpt: Checkpoint, meta: dict[str, Any]) -> bool:
+    """Check the state file and the sidecar's state entries against ``model`` (a fresh model
+    of the run), then put them back: the training env by its replay, SB3's last observation,
+    episode starts and episode-info buffers, the monitor's running episodes, and torch's,
+    numpy's and Python's random states. Returns whether the replay reproduced the saved
+    ``_last_obs`` bit for bit.
+
+    Raises:
+        ValueError: one line naming the file and the bad entry, before anything is changed.
+    """
+    import collections
+
+    import torch as th
+
+    where = f"checkpoint file {str(ckpt.state)!r}"
+    monitor, venv = _training_env(model)
+    n, rows = model.env.num_envs, venv.venv.num_envs
+    act = tuple(venv.venv.single_action_space.shape)
+    obs = model.observation_space
+    fixed = {
+        "torch_rng": (np.uint8, tuple(th.get_rng_state().shape)),
+        "numpy_rng_key": (np.uint32, (624,)),
+        "python_rng": (np.uint32, (625,)),
+        "last_obs": (obs.dtype, (n, *obs.shape)),
+        "last_episode_starts": (np.bool_, (n,)),
+        "monitor_returns": (np.float32, (n,)),
+        "monitor_lengths": (np.int32, (n,)),
+        "env_starts": (np.int64, (rows,)),
+    }
+    most = venv.max_record_steps()
+    sizes = [np.dtype(d).itemsize * int(np.prod(shape)) for d, shape in fixed.values()]
+    limit = sum(sizes) + 4 * most * rows * int(np.prod(act)) + 2**20  # the arrays at their largest, and the zip's own
+    check_zip(ckpt.state, where, max_bytes=limit, max_members=len(fixed) + 1)
+    with np.load(ckpt.state, allow_pickle=False) as npz:
+        expected = {*fixed, "env_actions"}
+        if set(npz.files) != expected:
+            missing, unknown = sorted(expected - set(npz.files)), sorted(set(npz.files) - expected)
+            raise ValueError(f"{where}: arrays: missing {missing}, unexpected {unknown}")
+        a = {name: _array(npz, name, dtype, shape, where) for name, (dtype, shape) in fixed.items()}
+        actions = _array(npz, "env_actions", np.float32, None, where)
+    if actions.ndim != 2 + len(act) or actions.shape[1:] != (rows, *act) or len(actions) > most:
+        raise ValueError(
+            f"{where}: env_actions: expected float32 of shape (L, {rows}, {', '.join(map(str, act))}) with L <= {most} "
+            f"(one episode), got {actions.shape}"
+        )
+    for name in ("last_obs", "monitor_returns", "env_actions"):
+        _finite(actions if name == "env_actions" else a[name], name, where)
+    starts = a["env_starts"]
+    if rows and not (starts.min() == 0 and starts.max() <= len(actions)):
+        raise ValueError(f"{where}: env_starts: expected steps from 0 to {len(actions)}, the first 0")
+    if (a["monitor_lengths"] < 0).any():
+        raise ValueError(f"{where}: monitor_lengths: expected non-negative counts")
+    if a["python_rng"][-1] > 624:
+        raise ValueError(f"{where}: python_rng: expected a position of at most 624, got {a['python_rng'][-1]}")
+    if not a["numpy_rng_key"].any():
+        raise ValueError(f"{where}: numpy_rng_key: all zero (not a state MT19937 reaches)")
+    side = str(ckpt.sidecar)
+    if len(meta["env"]["rngs"]) != rows:
+        raise ValueError(f"{side}: env.rngs: expected {rows} generator states, got {len(meta['env']['rngs'])}")
+    window = int(model._stats_window_size)
+    for key in ("ep_info_buffer", "ep_success_buffer"):
+        if len(meta[key]) > window:
+            raise ValueError(f"{side}: {key}: {len(meta[key])} entries, more than stats_window_size {window}")
+    # every check has passed: put the state back
+    replayed, as_recorded = venv.replay(EpisodeRecord(actions, starts, meta["env"]["rngs"]))
+    saved = a["last_obs"]
+    model._last_obs = replayed
+    model._last_original_obs = None
+    model._last_episode_starts = a["last_episode_starts"].copy()
+    monitor.episode_returns = a["monitor_returns"].copy()
+    monitor.episode_lengths = a["monitor_lengths"].copy()
+    monitor.episode_count = meta["env"]["episode_count"]
+    model.ep_info_buffer = collections.deque((dict(e) for e in meta["ep_info_buffer"]), maxlen=window)
+    model.ep_success_buffer = collections.deque(meta["ep_success_buffer"], maxlen=window)
+    th.set_rng_state(th.from_numpy(a["torch_rng"].copy()))
+    np_rng = meta["numpy_rng"]
+    key = a["numpy_rng_key"]
+    np.random.set_state(("MT19937", key, np_rng["pos"], np_rng["has_gauss"], np_rng["cached_gaussian"]))  # noqa: NPY002
+    py_rng = meta["python_rng"]
+    random.setstate((py_rng["version"], tuple(int(x) for x in a["python_rng"]), py_rng["gauss_next"]))
+    return as_recorded and replayed.dtype == saved.dtype and replayed.tobytes() == saved.tobytes()
 
 
 def restore(model: Any, ckpt: Checkpoint) -> dict[str, Any]:
@@ -332,10 +582,12 @@ def restore(model: Any, ckpt: Checkpoint) -> dict[str, Any]:
     """
     meta = read_sidecar(ckpt, model)
     where = f"checkpoint file {str(ckpt.model)!r}"
+    with_state = meta["format"] >= 2
     files = [
         ckpt.model,
         *([ckpt.best] if meta["best_model"] else []),
         *([ckpt.buffer] if meta["replay_buffer"] else []),
+        *([ckpt.state] if with_state else []),
     ]
     for path in files:  # before any reader opens them: a FIFO would block it, a device feed it forever
         kind = describe(path)
@@ -347,7 +599,7 @@ def restore(model: Any, ckpt: Checkpoint) -> dict[str, Any]:
     model.set_parameters(str(ckpt.model), exact_match=True, device="cpu")  # .pth only, weights_only=True
     _load_pytorch_variables(model, ckpt.model, where)
     if meta["replay_buffer"]:
-        _load_buffer(model, ckpt.buffer, f"checkpoint file {str(ckpt.buffer)!r}")
+        _load_buffer(model, ckpt.buffer, f"checkpoint file {str(ckpt.buffer)!r}", cut=not with_state)
     model.num_timesteps = meta["num_timesteps"]
     model._n_updates = meta["n_updates"]
     model._episode_num = meta["episode_num"]
@@ -355,6 +607,18 @@ def restore(model: Any, ckpt: Checkpoint) -> dict[str, Any]:
         rng = np.random.default_rng()
         rng.bit_generator.state = meta["warmup_rng"]
         model._warmup_rng = rng
+    if not with_state:
+        print(
+            f"checkpoint {ckpt.name} has no env and random states (format 1, from an older version): "
+            "resuming from it with new episodes, not bit for bit as the run would have gone on",
+            file=sys.stderr,
+        )
+    elif not _load_state(model, ckpt, meta):
+        print(
+            f"checkpoint {ckpt.name}: replaying the training env did not reproduce its last observation "
+            "(another machine or library version?): resuming from the replayed env, not bit for bit",
+            file=sys.stderr,
+        )
     return meta["validation"]
 
 
@@ -469,11 +733,16 @@ def _current_curve(out: Path) -> list[Any]:
 
 
 class CheckpointCallback(BaseCallback):
-    """Write a data-only checkpoint every ``freq`` SB3 timesteps (summed over sub-envs; at the
-    first step on or after each multiple of ``freq``) into ``folder``.
+    """Write a data-only checkpoint every ``freq`` SB3 timesteps (summed over sub-envs) into
+    ``folder``: at the first rollout start on or after each multiple of ``freq``, and at the
+    end of training if one is due. A rollout's start is between two iterations of SB3's
+    ``learn`` loop (the last rollout stored and trained on), where a resumed ``learn`` goes on
+    as the uninterrupted one; torch's random state is the one the rollout began with
+    (``_rollout_torch_rng``, :mod:`astsmc_train.algorithms`: gSDE draws its noise before this
+    callback runs).
 
-    Put it after ``validation`` in the callback list, so that a validation at the same step is
-    in the checkpoint's snapshot.
+    Put it after ``validation`` in the callback list, so that the final validation is in the
+    last checkpoint's snapshot.
     """
 
     def __init__(self, freq: int, folder: Path, validation: ValidationCallback) -> None:
@@ -484,8 +753,17 @@ class CheckpointCallback(BaseCallback):
     def _on_training_start(self) -> None:
         self._next = (self.model.num_timesteps // self.freq + 1) * self.freq
 
-    def _on_step(self) -> bool:
+    def _save(self, torch_rng: Any) -> None:
         if self.model.num_timesteps >= self._next:
-            save_checkpoint(self.model, self.folder, self.validation.state, self.validation.out / "best_model.zip")
+            best = self.validation.out / "best_model.zip"
+            save_checkpoint(self.model, self.folder, self.validation.state, best, torch_rng)
             self._next = (self.model.num_timesteps // self.freq + 1) * self.freq
+
+    def _on_rollout_start(self) -> None:
+        self._save(getattr(self.model, "_rollout_torch_rng", None))
+
+    def _on_training_end(self) -> None:
+        self._save(None)
+
+    def _on_step(self) -> bool:
         return True

@@ -13,10 +13,11 @@ checkpoints (with the replay buffer for SAC/TD3) under ``checkpoints/``, the val
 complete checkpoint, rebuilding the model from ``config.yml`` and loading the checkpoint as
 data only (``astsmc_train.checkpoints``: nothing in a run folder is ever executed), after
 setting the folder back to that checkpoint (later validation points and best model dropped);
-on a finished run it does nothing. A run folder has one writer (``OUT/.lock``), and a config
-is checked in full (the env and the model are built) before the folder is created. Training
-draws its episodes from seeds in ``astsmc_gym.suites.TRAIN_SEEDS``, validation from
-``VALIDATION_SEEDS``.
+the run then ends bit for bit as the uninterrupted one (the checkpoint holds the env's record
+and the random states); on a finished run it does nothing. A run folder has one writer
+(``OUT/.lock``), and a config is checked in full (the env and the model are built) before the
+folder is created. Training draws its episodes from seeds in ``astsmc_gym.suites.TRAIN_SEEDS``,
+validation from ``VALIDATION_SEEDS``.
 """
 
 from __future__ import annotations
@@ -390,7 +391,7 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
             file=sys.stderr,
         )
     validation = ValidationCallback(built.suite, out, built.eval_freq, built.residual, DT, built.per_joint)
-    callbacks = CallbackList(  # validation first: a checkpoint at the same step holds its point
+    callbacks = CallbackList(  # validation first: the checkpoint at the end holds the last point
         [
             validation,
             CheckpointCallback(built.checkpoint_freq, out / "checkpoints", validation),

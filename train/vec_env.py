@@ -9,20 +9,39 @@ episode statistics.
 :class:`PerJointVecEnv` does the same for a per-joint policy (:mod:`astsmc_gym.per_joint`):
 each episode of the residual env is three sub-envs, one per joint, with joint i's 14 entries,
 one action and joint i's share of the reward.
+
+Both keep an :class:`EpisodeRecord` of what determines the env's state: for each episode
+row, the state of its generator just before its current episode was drawn, and the actions of
+the steps since the oldest of those episodes began (at most one episode's worth).
+:meth:`NativeVecEnv.replay` puts a freshly built env in the same state by drawing those
+episodes again and stepping them with those actions: a checkpoint saves this record (data
+only) instead of the env's internals, so a resumed run continues its episodes bit for bit, and
+whatever the record holds, the env is only ever in a state its own reset and step produce.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
+from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from astsmc_gym.params import N_JOINTS
 from astsmc_gym.per_joint import joint_action_space, joint_observation_space, split_joints
 
-__all__ = ["NativeVecEnv", "PerJointVecEnv"]
+__all__ = ["EpisodeRecord", "NativeVecEnv", "PerJointVecEnv"]
+
+
+class EpisodeRecord(NamedTuple):
+    """What determines a :class:`NativeVecEnv`'s state after its last step (``n`` episode
+    rows of the native env, ``L`` steps).
+    """
+
+    actions: np.ndarray  #: ``(L, n, 3)`` float32: the native env's actions of the last L steps, oldest first
+    starts: np.ndarray  #: ``(n,)`` int64 in [0, L]: the step of ``actions`` before which each row's episode began
+    rngs: list[dict[str, Any]]  #: each row's generator state just before that episode was drawn (PCG64)
 
 
 class NativeVecEnv(VecEnv):
@@ -32,6 +51,16 @@ class NativeVecEnv(VecEnv):
         self.venv = venv
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
+        self._init_record()
+
+    def _init_record(self) -> None:
+        """An empty :class:`EpisodeRecord` (before the first reset)."""
+        n = self.venv.num_envs
+        self._log: list[np.ndarray] = []  # the actions of steps _log_start, _log_start + 1, ...
+        self._log_start = 0
+        self._steps = 0  # steps since the first reset
+        self._starts = np.zeros(n, dtype=np.int64)  # the step before which each row's episode began
+        self._rngs_before: list[dict[str, Any]] = []  # each row's generator state before that episode
 
     def _venv_seeds(self) -> list[int] | None:
         """The seeds :meth:`seed` gave, one per episode of the native env (None: none given)."""
@@ -52,17 +81,26 @@ class NativeVecEnv(VecEnv):
 
     def reset(self) -> np.ndarray:
         """Reset every sub-env (with the seeds given to :meth:`seed`, if any)."""
-        obs, _ = self.venv.reset(seed=self._venv_seeds())
+        seeds = self._venv_seeds()
+        before = self.venv.rng_states()
+        for i, s in enumerate(seeds or []):
+            if s is not None:  # the generator the seed gives, as the native env makes it
+                before[i] = seeding.np_random(int(s))[0].bit_generator.state
+        obs, _ = self.venv.reset(seed=seeds)
         self._reset_seeds()
+        self._init_record()
+        self._rngs_before = before
         return self._view(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
         """Remember the actions for :meth:`step_wait`, one row per episode of the native env."""
-        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.venv.num_envs, -1)
+        self._actions = np.array(actions, dtype=np.float32).reshape(self.venv.num_envs, -1)  # a copy: it is logged
 
     def step_wait(self) -> VecEnvStepReturn:
         """Step all sub-envs; finished ones are reset at once (SB3's convention)."""
         obs, reward, term, trunc, info = self.venv.step(self._actions)
+        self._log.append(self._actions)
+        self._steps += 1
         ended = term | trunc  # per episode of the native env
         done, t, tr = self._per_sub_env(ended), self._per_sub_env(term), self._per_sub_env(trunc)
         infos: list[dict[str, Any]] = [
@@ -72,10 +110,85 @@ class NativeVecEnv(VecEnv):
         if done.any():
             for i in np.flatnonzero(done):
                 infos[i]["terminal_observation"] = view[i].copy()
+            rows = np.flatnonzero(ended)
+            before = self.venv.rng_states(rows)
             fresh, _ = self.venv.reset(options={"reset_mask": ended})
             view = view.copy()
             view[done] = self._view(fresh)[done]
+            self._restarted(rows, before)
         return view, self._rewards(reward, info).astype(np.float32), done, infos
+
+    def _restarted(self, rows: np.ndarray, before: list[dict[str, Any]]) -> None:
+        """Record that ``rows`` began episodes after the last step, drawn from ``before``;
+        forget the actions no current episode needs.
+        """
+        for r, state in zip(rows, before, strict=True):
+            self._rngs_before[r] = state
+        self._starts[rows] = self._steps
+        first = int(self._starts.min())
+        if first > self._log_start:
+            del self._log[: first - self._log_start]
+            self._log_start = first
+
+    # ------------------------------------------------------------------ the episode record
+    def record(self) -> EpisodeRecord:
+        """What determines the env's state now (see the module docstring); copies.
+
+        Raises:
+            RuntimeError: before the first reset.
+        """
+        if not self._rngs_before:
+            raise RuntimeError("no episode record before the first reset")
+        shape = (0, self.venv.num_envs, *self.venv.single_action_space.shape)
+        actions = np.stack(self._log) if self._log else np.zeros(shape, dtype=np.float32)
+        return EpisodeRecord(actions, self._starts - self._log_start, [dict(s) for s in self._rngs_before])
+
+    def max_record_steps(self) -> int:
+        """The most steps an :class:`EpisodeRecord` of this env holds: one episode's decisions."""
+        venv = self.venv
+        periods = round(venv.scenario.duration / venv.dt)
+        settings = getattr(venv, "residual_settings", None)
+        per = settings.decision_period if settings is not None else 1
+        steps = -(-periods // per)
+        return steps if venv.max_episode_steps is None else min(steps, int(venv.max_episode_steps))
+
+    def replay(self, record: EpisodeRecord) -> tuple[np.ndarray, bool]:
+        """Put the env in the state ``record`` describes: every row's episode drawn again from
+        its generator state and stepped with the recorded actions, the rows that began later
+        reset at their step (what a row did before its episode began does not matter). The
+        record must have passed its checks (shapes, dtypes, finite actions, valid states).
+
+        Returns:
+            The sub-envs' observations (what SB3's ``_last_obs`` was) and whether every episode
+            ran as recorded: False when one ended before the record says it began its
+            successor (it is reset, as in training; the state is then a valid one that
+            continues the record's episodes, but not the recorded run's).
+        """
+        actions, starts, rngs = record
+        n = self.venv.num_envs
+        self.venv.set_rng_states(range(n), rngs)
+        obs, _ = self.venv.reset()
+        as_recorded = True
+        for t, a in enumerate(actions):
+            obs, _, term, trunc, _ = self.venv.step(a)
+            ended = term | trunc
+            if (ended & (starts <= t)).any():  # a recorded episode ended before its time
+                as_recorded = False
+            due = np.flatnonzero(starts == t + 1)
+            self.venv.set_rng_states(due, [rngs[r] for r in due])
+            mask = ended.copy()
+            mask[due] = True
+            if mask.any():
+                fresh, _ = self.venv.reset(options={"reset_mask": mask})
+                obs = obs.copy()
+                obs[mask] = fresh[mask]
+        self._reset_seeds()
+        self._init_record()
+        self._log = list(actions)
+        self._steps = len(actions)
+        self._starts = np.array(starts, dtype=np.int64)
+        self._rngs_before = [dict(s) for s in rngs]
+        return self._view(obs), as_recorded
 
     def close(self) -> None:
         """Close the underlying env."""
