@@ -2406,6 +2406,56 @@ def resume_cases(rng: random.Random) -> list[Case]:
             write(f"{ck}/model_replay_buffer_9_steps.pkl", lambda: payload_pickle(MARKERS.new()))(run),
         ),
     )
+    state_rel = f"{ck}/model_state_9_steps.npz"
+    good_state = (FIX.run / state_rel).read_bytes()
+
+    def state_with(change: Callable[[dict[str, Any]], None]) -> Callable[[], bytes]:
+        def make() -> bytes:
+            with np.load(io.BytesIO(good_state), allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+            change(arrays)
+            b = io.BytesIO()
+            np.savez(b, **arrays)
+            return b.getvalue()
+
+        return make
+
+    add(
+        "env/RNG state .npz: last_obs an object array with a payload",
+        write(
+            state_rel,
+            state_with(lambda a: a.__setitem__("last_obs", np.array([_Opener(MARKERS.new())], dtype=object))),
+        ),
+    )
+    add(
+        "env/RNG state .npz: torch_rng an object array with a payload",
+        write(
+            state_rel,
+            state_with(lambda a: a.__setitem__("torch_rng", np.array(_Opener(MARKERS.new()), dtype=object))),
+        ),
+    )
+    add(
+        "env/RNG state .npz: NaN actions in the env record",
+        write(state_rel, state_with(lambda a: a.__setitem__("env_actions", np.full_like(a["env_actions"], np.nan)))),
+    )
+    add(
+        "env/RNG state .npz: an env record of 10**6 steps",
+        write(state_rel, state_with(lambda a: a.__setitem__("env_actions", np.zeros((10**6, 1, 3), np.float32)))),
+    )
+    add(
+        "env/RNG state .npz: env_starts beyond the record",
+        write(state_rel, state_with(lambda a: a.__setitem__("env_starts", a["env_starts"] + 10**9))),
+    )
+    add(
+        "env/RNG state .npz: torch_rng of another size",
+        write(state_rel, state_with(lambda a: a.__setitem__("torch_rng", a["torch_rng"][:10]))),
+    )
+    add(
+        "env/RNG state .npz: zip bomb (declares 4 GiB)",
+        write(state_rel, lambda: zip_declare(good_state, "torch_rng.npy", 2**32 - 1)),
+    )
+    add("env/RNG state .npz: missing", lambda run: (run / state_rel).unlink())
+    add("env/RNG state .npz: not a zip", write(state_rel, b"garbage"))
     side_rel = f"{ck}/model_9_steps.json"
     side = json.loads((FIX.run / side_rel).read_text())
 
