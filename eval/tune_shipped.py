@@ -8,8 +8,8 @@ suites, which have no twin, and any other suite). Every study has the same budge
 TV(u) margin. This module is the one list of those commands:
 
 * ``python -m astsmc_eval.tune_shipped --dry-run`` prints them;
-* ``python -m astsmc_eval.tune_shipped --table`` prints the Markdown table of the shipped gains
-  files (what docs/tuning.md shows), read from the files themselves;
+* ``python -m astsmc_eval.tune_shipped --table [--docs docs/tuning.md]`` prints the Markdown
+  table of the shipped gains files, read from the files themselves (and puts it in the page);
 * ``python -m astsmc_eval.tune_shipped [--rows dob-tuned ...] [--address ADDRESS]`` runs them
   one after another (each on Ray, two trials at once), writing ``runs/tune/ROW[-SUITE]/`` and
   the shipped ``baselines/tuned/ROW[-SUITE].json`` with its ``.trials.csv``.
@@ -34,6 +34,7 @@ __all__ = ["ROWS", "TRIALS", "commands", "main"]
 #: each shipped tuned row and the astsmc-tune METHOD that tunes it
 ROWS = {"pid-tuned": "pid-bandwidth", "dob-tuned": "dob", "astsmc-tuned": "astsmc"}
 TRIALS = 64  #: every study's trials (the equal budget)
+TABLE_START, TABLE_END = "<!-- tuned:start -->", "<!-- tuned:end -->"  #: the table's markers in docs/tuning.md
 GAINS_DIR = Path("baselines/tuned")  #: where the shipped gains files live, from the repository's root
 #: the keys of a gains file the table shows (astsmc-tune writes them)
 _RECORD = ("suites", "rms_deg", "tv_u", "objective_value", "feasible_trials", "trials", "cpu_time_s", "wall_time_s")
@@ -88,7 +89,12 @@ def _main(args: argparse.Namespace) -> int:
 
     todo = commands(args.rows)
     if args.table:
-        print(table(args.rows))
+        text = table(args.rows)
+        if args.docs:
+            from astsmc_eval.io import replace_block
+
+            replace_block(args.docs, TABLE_START, TABLE_END, f"{TABLE_START}\n{text}\n{TABLE_END}")
+        print(text)
         return 0
     if args.dry_run:
         for _, argv in todo:
@@ -113,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rows", nargs="+", choices=list(ROWS), help=f"which rows (default all: {list(ROWS)})")
     p.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
     p.add_argument("--table", action="store_true", help="print the Markdown table of the shipped gains files")
+    p.add_argument("--docs", metavar="FILE", help="with --table: also put it in FILE, between its tuned markers")
     p.add_argument("--address", help="a running Ray cluster (default: Ray on this machine)")
     return cli_run("tune_shipped", p, _main, argv)
 
