@@ -59,6 +59,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from astsmc_baselines.tuned_gains import TUNED_ROWS, shipped_gains
 from astsmc_eval.cli import Parser, positive_int
 from astsmc_eval.cli import run as cli_run
 from astsmc_eval.io import (
@@ -466,6 +467,13 @@ def headline_block(rows: list[dict[str, Any]]) -> str:
         legend.append(f"gap: the fraction of the gap from {GAP_FROM} (0) to the {GAP_TO} (1) closed")
     if any(_over(r) for r in rows):
         legend.append(f"{OVER_BUDGET}: over the suite's TV(u) budget, ranked after the policies within it")
+    tuned = [p for p in order if p in TUNED_ROWS]
+    if tuned:
+        trials = sorted({int(shipped_gains(p)["trials"]) for p in tuned})
+        legend.append(
+            f"{', '.join(tuned)}: tuned by astsmc-tune with equal budgets, {'/'.join(map(str, trials))} trials per "
+            "test suite on its validation twin (docs/tuning.md)"
+        )
     if legend:
         lines += ["", "; ".join(legend) + "."]
     return "\n".join([*lines, HEADLINE_END])

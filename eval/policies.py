@@ -5,7 +5,8 @@ A policy spec is
 * a built-in name: ``stsmc``, ``astsmc``, ``astsmc-equal-slope``, ``astsmc-slow-adaptation``
   (Table 1's gains, kappa = :data:`~astsmc_baselines.smc.KAPPA_RAD`), ``pid-conservative``
   (the PID designed to stay below 9 V on a 10 deg step), ``pid-tuned`` (PID with
-  feed-forward, gains tuned by ``astsmc-tune`` on the validation twins), ``dob`` (the
+  feed-forward, gains tuned by ``astsmc-tune`` on the validation twins), ``dob-tuned`` and
+  ``astsmc-tuned`` (the disturbance-observer servo and the ASTSMC, tuned likewise), ``dob`` (the
   disturbance-observer servo), ``oracle`` (knows each episode's true plant: the floor
   estimate), ``smc``, ``zero``;
 * ``sb3:PATH.zip`` or ``sb3:PATH.zip:ALGO``: a trained stable-baselines3 model of the base
@@ -69,7 +70,7 @@ __all__ = [
 ]
 
 #: factories of the built-in policies, given the control period [s] and the suite they are
-#: scored on (only ``pid-tuned`` uses it: its gains were tuned per test suite, on its validation twin)
+#: scored on (only the tuned rows use it: their gains were tuned per test suite, on its validation twin)
 BUILTIN: dict[str, Callable[[float, str | None], BatchedPolicy]] = {
     "stsmc": lambda dt, suite=None: STSMC(dt=dt),
     "astsmc": lambda dt, suite=None: ASTSMC(dt=dt),
@@ -77,6 +78,8 @@ BUILTIN: dict[str, Callable[[float, str | None], BatchedPolicy]] = {
     "astsmc-slow-adaptation": lambda dt, suite=None: ASTSMC(kappa=KAPPA_RAD, dt=dt),
     "pid-conservative": lambda dt, suite=None: PID(dt=dt),
     "pid-tuned": lambda dt, suite=None: tuned_policy(shipped_gains("pid-tuned", suite), dt=dt),
+    "dob-tuned": lambda dt, suite=None: tuned_policy(shipped_gains("dob-tuned", suite), dt=dt),
+    "astsmc-tuned": lambda dt, suite=None: tuned_policy(shipped_gains("astsmc-tuned", suite), dt=dt),
     "smc": lambda dt, suite=None: BoundaryLayerSMC(dt=dt),
     "zero": lambda dt, suite=None: ZeroPolicy(dt=dt),
     "dob": lambda dt, suite=None: DOBServo(dt=dt),

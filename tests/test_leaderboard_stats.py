@@ -337,3 +337,17 @@ def test_the_progress_total_uses_each_suite_s_dt_and_is_reached(tmp_path, monkey
     suites = [suite_file(tmp_path, "fine", body), suite_file(tmp_path, "coarse", body + "dt: 0.002\n")]
     leaderboard.run(["zero"], suites, show_progress=True)
     assert seen == {"total": 250 * 2 + 125 * 2, "done": 250 * 2 + 125 * 2}
+
+
+def test_the_paired_tool_scores_a_row_as_the_leaderboard_does():
+    """astsmc-analysis paired builds each policy for the suite (a tuned row's gains for that
+    test suite) and runs the suite's env settings (sensing, delay): its means are the board's.
+    """
+    from astsmc_eval.analysis.paired import compare
+    from astsmc_eval.leaderboard import evaluate
+    from astsmc_gym.suites import get_suite
+
+    suite = get_suite("realistic-test").head(3)
+    (row,) = compare(["pid-tuned", "dob-tuned"], "realistic-test", episodes=3)
+    assert row["reference_rms_deg"] == evaluate("pid-tuned", suite)["rms_mean_deg"]
+    assert row["rms_deg"] == evaluate("dob-tuned", suite)["rms_mean_deg"]

@@ -579,3 +579,11 @@ def test_a_small_budget_replays_the_shipped_studys_first_trials(path, tmp_path, 
 
 
 OUT_FLAGS = ("--out", "--write-gains")
+
+
+def test_the_tuning_page_shows_the_shipped_gains_files_as_tune_shipped_tables_them(monkeypatch):
+    from astsmc_eval.io import read_block
+
+    monkeypatch.chdir(ROOT)
+    start, end = tune_shipped.TABLE_START, tune_shipped.TABLE_END
+    assert read_block(ROOT / "docs" / "tuning.md", start, end) == f"{start}\n{tune_shipped.table()}\n{end}"

@@ -30,7 +30,8 @@ EDGES_S = np.array([0.0, 0.02, 0.05, 0.1, 0.3, 1.0])  #: bin edges of the time s
 def profile(spec: str, suite: str, episodes: int) -> tuple[np.ndarray, np.ndarray]:
     """(mean over episodes of the binned integral ``(3, bins)`` [deg^2 s], RMS per joint [deg])."""
     s = get_suite(suite).head(episodes)
-    r = rollout(make_policy(spec), s.scenario, s.seeds, record=True)
+    env = s.env_settings  # as the leaderboard scores them
+    r = rollout(make_policy(spec, dt=env["dt"], suite=s.name), s.scenario, s.seeds, record=True, **env)
     binned = metrics.squared_error_since_jump(r.error, r.theta_ref, r.dt, EDGES_S)
     return binned.mean(axis=0), metrics.rms(r.error).mean(axis=0)
 

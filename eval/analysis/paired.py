@@ -36,10 +36,11 @@ def compare(specs: list[str], suite: str, episodes: int | None = None) -> list[d
     s = get_suite(suite)
     if episodes is not None:
         s = s.head(min(episodes, s.episodes))
-    policies = [make_policy(p) for p in specs]  # fail on a bad spec before any run
+    env = s.env_settings  # as the leaderboard scores them: the suite's dt, u_max and sensing
+    policies = [make_policy(p, dt=env["dt"], suite=s.name) for p in specs]  # fail on a bad spec before any run
     scores = []
     for policy in policies:
-        r = rollout(policy, s.scenario, s.seeds)
+        r = rollout(policy, s.scenario, s.seeds, **env)
         scores.append((metrics.rms_score(r.error), metrics.tv_rate(r.u, r.dt).mean(axis=1)))
     (rms0, tv0), rows = scores[0], []
     for spec, (rms, tv) in zip(specs[1:], scores[1:], strict=True):
