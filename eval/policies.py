@@ -60,6 +60,7 @@ from astsmc_gym.residual_env import ResidualSettings, residual_settings
 
 __all__ = [
     "BUILTIN",
+    "agent_policy",
     "load_residual_agent",
     "make_policy",
     "needs_rl",
@@ -260,6 +261,15 @@ def _disambiguate(group: list[str]) -> dict[str, str]:
     return with_file if fine(with_file) else {s: s for s in group}
 
 
+def agent_policy(agent: Any, settings: ResidualSettings, dt: float = DT, per_joint: bool = False) -> Any:
+    """A residual agent (anything with ``predict``, trained on ``ThreeDofArmResidual-v0`` with
+    ``settings``) as a policy of the base env, on the paper's ASTSMC at control period ``dt``
+    [s]; a per-joint agent (:mod:`astsmc_gym.per_joint`) acts for each joint in turn. What the
+    leaderboard, training's validation and ``astsmc-tune residual`` all score.
+    """
+    return ResidualAgentPolicy.from_settings(JointSharedAgent(agent) if per_joint else agent, settings, dt, astsmc_base)
+
+
 def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     """A residual agent saved by ``astsmc-train`` as a policy of the base env.
 
@@ -273,9 +283,7 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     manifest = manifest_path(path)
     if manifest is None:
         agent, settings, per_joint = _load_member(Path(path))
-        return ResidualAgentPolicy.from_settings(
-            JointSharedAgent(agent) if per_joint else agent, settings, dt, astsmc_base
-        )
+        return agent_policy(agent, settings, dt, per_joint)
     files = read_manifest(manifest)
     members = [_load_member(p) for p in files]
     _, first, per_joint = members[0]
@@ -287,7 +295,7 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
             msg = f"ensemble {str(manifest)!r}: member {str(p)!r} has other residual settings than the first"
             raise ValueError(f"{msg} ({', '.join(differ)})")
     agent = MeanAgent([a for a, _, _ in members])  # per joint: one mean over the members, split once
-    return ResidualAgentPolicy.from_settings(JointSharedAgent(agent) if per_joint else agent, first, dt, astsmc_base)
+    return agent_policy(agent, first, dt, per_joint)
 
 
 def _load_member(p: Path) -> tuple[Any, Any, bool]:

@@ -19,12 +19,10 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from astsmc_baselines.residual import astsmc_base
 from astsmc_eval.io import write_json_atomic, write_with
+from astsmc_eval.policies import agent_policy
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
-from astsmc_gym.per_joint import JointSharedAgent
-from astsmc_gym.residual import ResidualAgentPolicy
 from astsmc_gym.residual_env import ResidualSettings
 from astsmc_gym.suites import Suite, check_training_seeds
 from astsmc_train.files import MAX_VALIDATION_BYTES, describe, read_json
@@ -117,8 +115,7 @@ class ValidationCallback(BaseCallback):
 
     def validate(self) -> float:
         """Score the current agent, log it, and save it if it is the best so far."""
-        agent = JointSharedAgent(self.model) if self.per_joint else self.model
-        policy = ResidualAgentPolicy.from_settings(agent, self.residual, self.dt, astsmc_base)
+        policy = agent_policy(self.model, self.residual, self.dt, self.per_joint)
         r = rollout(policy, self.suite.scenario, self.suite.seeds, dt=self.dt)
         score = float(metrics.rms_score(r.error).mean())
         point = {

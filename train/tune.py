@@ -113,9 +113,7 @@ def _residual_trial(
     from ray import tune
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from astsmc_baselines.residual import astsmc_base
-    from astsmc_gym.per_joint import JointSharedAgent
-    from astsmc_gym.residual import ResidualAgentPolicy
+    from astsmc_eval.policies import agent_policy
     from astsmc_train.cli import build
 
     one_thread()
@@ -125,10 +123,7 @@ def _residual_trial(
     built = build(argparse.Namespace(algo="sac", seed=0, threads=1), params, out)
 
     def objective(model: Any) -> dict[str, Any]:
-        agent = JointSharedAgent(model) if built.per_joint else model
-        result = classical.evaluate(
-            lambda s: ResidualAgentPolicy.from_settings(agent, built.residual, s.dt, astsmc_base), suites
-        )
+        result = classical.evaluate(lambda s: agent_policy(model, built.residual, s.dt, built.per_joint), suites)
         steps = {"train:timesteps": float(model.num_timesteps), "train:budget": float(timesteps)}
         return {**classical.report(result, suites, reference, margin), **steps}
 
