@@ -2357,16 +2357,23 @@ def resume_cases(rng: random.Random) -> list[Case]:
     buf_rel = f"{ck}/model_replay_buffer_9_steps.npz"
     good_npz = (FIX.run / buf_rel).read_bytes()
 
-    def npz_with(change: Callable[[dict[str, Any]], None]) -> Callable[[], bytes]:
-        def make() -> bytes:
-            with np.load(io.BytesIO(good_npz), allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-            change(arrays)
-            b = io.BytesIO()
-            np.savez(b, **arrays)
-            return b.getvalue()
+    def edited_npz(good: bytes) -> Callable[[Callable[[dict[str, Any]], None]], Callable[[], bytes]]:
+        """``with_(change)``: a maker of ``good``'s arrays after ``change``, as an .npz."""
 
-        return make
+        def with_(change: Callable[[dict[str, Any]], None]) -> Callable[[], bytes]:
+            def make() -> bytes:
+                with np.load(io.BytesIO(good), allow_pickle=False) as z:
+                    arrays = {k: z[k] for k in z.files}
+                change(arrays)
+                b = io.BytesIO()
+                np.savez(b, **arrays)
+                return b.getvalue()
+
+            return make
+
+        return with_
+
+    npz_with = edited_npz(good_npz)
 
     add(
         "replay buffer .npz: an object array with a payload",
@@ -2408,17 +2415,7 @@ def resume_cases(rng: random.Random) -> list[Case]:
     )
     state_rel = f"{ck}/model_state_9_steps.npz"
     good_state = (FIX.run / state_rel).read_bytes()
-
-    def state_with(change: Callable[[dict[str, Any]], None]) -> Callable[[], bytes]:
-        def make() -> bytes:
-            with np.load(io.BytesIO(good_state), allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-            change(arrays)
-            b = io.BytesIO()
-            np.savez(b, **arrays)
-            return b.getvalue()
-
-        return make
+    state_with = edited_npz(good_state)
 
     add(
         "env/RNG state .npz: last_obs an object array with a payload",
