@@ -510,8 +510,8 @@ def parser(methods: Mapping[str, Method]) -> Parser:
     p.add_argument("--write-gains", metavar="FILE", help="also write best.json's content to this .json file")
     p.add_argument("--no-progress", action="store_true", help="no line per trial")
     for method in methods.values():  # each method's own options
-        for option, kwargs in method.options.items():
-            p.add_argument(option, **kwargs)
+        for option, kwargs in method.options.items():  # default None: _settings tells a given one
+            p.add_argument(option, **{**kwargs, "default": None})
     return p
 
 
@@ -526,12 +526,25 @@ def _dest(flag: str) -> str:
     return flag.lstrip("-").replace("-", "_")
 
 
+def _method_options(args: argparse.Namespace, method: Method, methods: Mapping[str, Method]) -> dict[str, Any]:
+    """``method``'s own options (given, or their defaults); another method's option is an error."""
+    for other in methods.values():
+        for flag in other.options:
+            if other.name != method.name and getattr(args, _dest(flag), None) is not None:
+                raise ValueError(f"{flag} is an option of METHOD {other.name}, not of {method.name}")
+    return {
+        _dest(flag): kw["default"] if getattr(args, _dest(flag)) is None else getattr(args, _dest(flag))
+        for flag, kw in method.options.items()
+    }
+
+
 def _settings(args: argparse.Namespace, methods: Mapping[str, Method], command: str) -> tuple[Method, SweepData]:
     """The sweep's settings: from the command line, or (``--resume``) from ``OUT/sweep.json``."""
     if args.resume:
         if not args.out:
             raise ValueError("--resume: expected --out DIR, the folder of the sweep to continue")
-        given = [k for k in _SAVED if getattr(args, k) not in (None, False)]
+        own = [_dest(f) for m in methods.values() for f in m.options]
+        given = [k for k in (*_SAVED, *own) if getattr(args, k, None) not in (None, False)]
         if given:
             flags = ", ".join("--" + k.replace("_", "-") if k != "method" else "METHOD" for k in given)
             raise ValueError(f"--resume takes the sweep's settings from its sweep.json; drop {flags}")
@@ -562,7 +575,7 @@ def _settings(args: argparse.Namespace, methods: Mapping[str, Method], command: 
         budget_margin=0.9 if args.budget_margin is None else args.budget_margin,
         reference=None,
         starts=starts[:trials],
-        settings={_dest(k): getattr(args, _dest(k)) for k in method.options},
+        settings=_method_options(args, method, methods),
         command=command,
     )
     return method, data

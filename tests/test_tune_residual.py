@@ -62,6 +62,8 @@ def test_the_command_knows_the_residual_method_and_its_options(capsys):
     text = capsys.readouterr().out
     assert "residual" in text and "--trial-timesteps" in text and "--rung-timesteps" in text
     assert tune.main(["residual", "--trial-timesteps", "0", "--out", "x"]) == 2
+    assert tune.main(["dob", "--rung-timesteps", "1000", "--out", "x"]) == 2
+    assert "--rung-timesteps is an option of METHOD residual, not of dob" in capsys.readouterr().err
 
 
 @pytest.mark.slow
