@@ -89,3 +89,14 @@ def test_a_short_residual_sweep_on_ray_scores_the_untrained_agent_as_astsmc(tmp_
     assert best["settings"] == {"trial_timesteps": 2000, "rung_timesteps": 1000}
     assert load_hyperparams("sac", out / "best.yml")["env_kwargs"]["base_kappa"] is None
     assert Path(out / "ray").is_dir()
+
+
+def test_the_documented_sweeps_best_yml_is_its_best_trial_and_a_config_astsmc_train_takes():
+    docs = Path(__file__).resolve().parents[1] / "docs" / "tuning"
+    best = json.loads((docs / "residual-best.json").read_text())
+    params = load_hyperparams("sac", docs / "residual-best.yml")
+    env = params["env_kwargs"]
+    assert params["learning_rate"] == f"lin_{best['learning_rate']!r}" and env["base_kappa"] is None
+    for key in ("residual_limit", "rate_penalty", "decision_period", "error_l1_weight"):
+        assert env[key] == best[key], key
+    assert best["trials"] == 64 and best["command"] == "astsmc-tune residual --out runs/tune/residual"
