@@ -427,6 +427,18 @@ def test_a_bad_state_file_is_skipped(killed, marker, change, message, capsys):
     assert not marker.exists()
 
 
+def _a_changed_sidecar_is_skipped_in_one_line(killed, change, message, capsys):
+    """The newest checkpoint's sidecar, changed by ``change``: resume skips it for the one
+    before, in one line naming it and ``message``.
+    """
+    path = killed / "checkpoints" / "model_300_steps.json"
+    path.write_text(json.dumps(change(json.loads(path.read_text()))))
+    model, found, _ = resume_latest(killed)
+    err = capsys.readouterr().err
+    assert found.steps == 200 and model.num_timesteps == 200
+    assert err.count("\n") == 1 and "skipping checkpoint model_300_steps: ValueError: " in err and message in err
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -443,12 +455,7 @@ def test_a_bad_state_file_is_skipped(killed, marker, change, message, capsys):
     ],
 )
 def test_bad_state_entries_in_a_sidecar_are_skipped(killed, change, message, capsys):
-    path = killed / "checkpoints" / "model_300_steps.json"
-    path.write_text(json.dumps(change(json.loads(path.read_text()))))
-    model, found, _ = resume_latest(killed)
-    err = capsys.readouterr().err
-    assert found.steps == 200 and model.num_timesteps == 200
-    assert err.count("\n") == 1 and "skipping checkpoint model_300_steps: ValueError: " in err and message in err
+    _a_changed_sidecar_is_skipped_in_one_line(killed, change, message, capsys)
 
 
 def test_a_bad_state_file_loses_nothing(killed, marker, capsys):
@@ -550,12 +557,7 @@ def test_a_checkpoint_of_format_1_resumes_with_a_notice(killed, capsys):
     ],
 )
 def test_a_bad_sidecar_is_skipped(killed, change, message, capsys):
-    path = killed / "checkpoints" / "model_300_steps.json"
-    path.write_text(json.dumps(change(json.loads(path.read_text()))))
-    model, found, _ = resume_latest(killed)
-    err = capsys.readouterr().err
-    assert found.steps == 200 and model.num_timesteps == 200
-    assert "skipping checkpoint model_300_steps: ValueError: " in err and message in err
+    _a_changed_sidecar_is_skipped_in_one_line(killed, change, message, capsys)
 
 
 def test_a_validation_point_after_its_checkpoint_is_refused(killed, capsys):
