@@ -18,7 +18,7 @@ from typing import Any
 
 from astsmc_gym.schema import MAX_FILE_BYTES
 
-__all__ = ["describe", "open_regular", "parse_data", "parse_yaml", "read_data_file", "read_regular"]
+__all__ = ["describe", "open_regular", "parse_data", "parse_yaml", "read_data_file", "read_json", "read_regular"]
 
 
 def read_data_file(path: str | Path, kind: str, *, ordered_pairs: bool = False) -> Any:
@@ -34,6 +34,16 @@ def read_data_file(path: str | Path, kind: str, *, ordered_pairs: bool = False) 
     where = f"{kind} file {str(p)!r}"
     raw = read_regular(p, MAX_FILE_BYTES, where)
     return parse_data(raw, where, json_format=p.suffix.lower() == ".json", ordered_pairs=ordered_pairs)
+
+
+def read_json(path: str | Path, limit: int, where: str) -> Any:
+    """The JSON content of the regular file ``path`` of at most ``limit`` bytes.
+
+    Raises:
+        ValueError: one line naming ``where``, as :func:`read_regular` does, or when the file
+            is not UTF-8 JSON.
+    """
+    return parse_data(read_regular(Path(path), limit, where), where, json_format=True)
 
 
 def parse_data(raw: bytes, where: str, *, json_format: bool, ordered_pairs: bool = False) -> Any:

@@ -120,7 +120,7 @@ from astsmc_eval.ray_cluster import check_address, one_thread, ray_session, requ
 from astsmc_eval.search_space import Param, SearchSpace, load_space, space_from_data
 from astsmc_eval.sweep import MAX_TRIALS, TrialData, TrialRecord, replayable, run_sweep
 from astsmc_gym import metrics
-from astsmc_gym.datafiles import read_data_file, read_regular
+from astsmc_gym.datafiles import read_data_file, read_json
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.schema import StrictModel, check
 from astsmc_gym.suites import VALIDATION_SEEDS, VALIDATION_TWINS, Suite, get_suite
@@ -417,10 +417,7 @@ def read_records(out: Path) -> list[TrialRecord]:
     if not path.exists():
         return []
     where = f"trials file {str(path)!r}"
-    raw = read_regular(path, MAX_TRIALS_BYTES, where)
-    from astsmc_gym.datafiles import parse_data
-
-    data = parse_data(raw, where, json_format=True)
+    data = read_json(path, MAX_TRIALS_BYTES, where)
     if not isinstance(data, list):
         raise ValueError(f"{where}: expected a list of trial records, got {type(data).__name__}")
     return [TrialRecord.from_data(check(TrialData, d, f"{where}: record {i}")) for i, d in enumerate(data)]

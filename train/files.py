@@ -16,9 +16,8 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
 
-from astsmc_gym.datafiles import describe, open_regular, parse_data, read_regular
+from astsmc_gym.datafiles import describe, open_regular, read_json, read_regular
 
 __all__ = ["MAX_LOG_TAIL_BYTES", "MAX_VALIDATION_BYTES", "describe", "read_json", "read_regular", "read_tail"]
 
@@ -26,16 +25,6 @@ __all__ = ["MAX_LOG_TAIL_BYTES", "MAX_VALIDATION_BYTES", "describe", "read_json"
 MAX_VALIDATION_BYTES = 15 * 2**20
 #: what is read of the end of a log file [bytes] (its last line is reported)
 MAX_LOG_TAIL_BYTES = 64 * 2**10
-
-
-def read_json(path: Path, limit: int, where: str) -> Any:
-    """The JSON content of the regular file ``path`` of at most ``limit`` bytes.
-
-    Raises:
-        ValueError: one line naming ``where``, as :func:`~astsmc_gym.datafiles.read_regular`
-            does, or when the file is not UTF-8 JSON.
-    """
-    return parse_data(read_regular(path, limit, where), where, json_format=True)
 
 
 def read_tail(path: Path, limit: int = MAX_LOG_TAIL_BYTES) -> str:
