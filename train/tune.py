@@ -45,7 +45,7 @@ from astsmc_eval.ray_cluster import one_thread
 from astsmc_eval.search_space import Param, SearchSpace
 from astsmc_gym.suites import Suite
 
-__all__ = ["METHODS", "RESIDUAL", "main", "trial_params"]
+__all__ = ["METHODS", "RESIDUAL", "main", "trial_params", "tuned_config"]
 
 TUNED = ("learning_rate", "residual_limit", "rate_penalty", "decision_period", "error_l1_weight")
 TRIAL_TIMESTEPS = 600_000  #: a full trial [SB3 timesteps]
@@ -78,6 +78,17 @@ def _start() -> tuple[dict[str, Any], ...]:
     )
 
 
+def tuned_config(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The tuned settings ``values`` as the keys of a config: ``learning_rate`` (as ``lin_X``)
+    and ``env_kwargs`` (sac.yml's, with the tuned ones and Table 1's ASTSMC, ``base_kappa:
+    null``), what a trial trains with and what ``best.yml`` holds.
+    """
+    env = {**_sac_defaults()["env_kwargs"], "base_kappa": None}
+    env.update({k: values[k] for k in TUNED if k != "learning_rate"})
+    env["decision_period"] = int(env["decision_period"])
+    return {"learning_rate": f"lin_{float(values['learning_rate'])!r}", "env_kwargs": env}
+
+
 def trial_params(values: Mapping[str, Any], timesteps: int, rung: int) -> dict[str, Any]:
     """A trial's hyperparameters: sac.yml with ``values`` (the tuned settings), Table 1's
     ASTSMC as the base, ``timesteps`` SB3 timesteps, validated every ``rung`` (no checkpoints).
@@ -85,12 +96,8 @@ def trial_params(values: Mapping[str, Any], timesteps: int, rung: int) -> dict[s
     from astsmc_train.cli import check_params
 
     p = _sac_defaults()
-    env = {**p["env_kwargs"], "base_kappa": None}
-    env.update({k: values[k] for k in TUNED if k != "learning_rate"})
-    env["decision_period"] = int(env["decision_period"])
     p.update(
-        learning_rate=f"lin_{float(values['learning_rate'])!r}",
-        env_kwargs=env,
+        tuned_config(values),
         n_timesteps=int(timesteps),
         eval_freq=int(rung),
         checkpoint_freq=int(timesteps) + 1,
@@ -181,10 +188,7 @@ def write_best_config(best: Mapping[str, Any], out: Path) -> list[Path]:
     """``best.yml``: sac.yml's full budget with the best trial's settings and Table 1's base,
     a config for ``astsmc-train --config``.
     """
-    p = _sac_defaults()
-    env = {**p["env_kwargs"], "base_kappa": None, **{k: best[k] for k in TUNED if k != "learning_rate"}}
-    env["decision_period"] = int(env["decision_period"])
-    config = {"learning_rate": f"lin_{float(best['learning_rate'])!r}", "env_kwargs": env}
+    config = tuned_config(best)
     head = (
         f"# the best trial ({best['trial']} of {best['trials']}) of: {best['command']}\n"
         f"# objective {best['objective_value']:.6g} ({best['objective']}); train it with\n"
