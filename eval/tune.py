@@ -143,6 +143,7 @@ INFEASIBLE = 1e6  #: an infeasible trial's objective: INFEASIBLE + the sum of it
 MAX_WORKERS = 4096  #: --workers: trials at once (a batch)
 MAX_TRIALS_BYTES = 64 << 20  #: trials.json
 DEFAULT_TRIALS = 64  #: the equal budget every method gets by default
+TWINS = [p.stem for p in VALIDATION_TWINS.values()]  #: the default suites: the test suites' validation twins
 DEFAULT_WORKERS = 2  #: the batch size by default (the 2-core reference machine)
 
 
@@ -468,7 +469,6 @@ _SAVED = ("method", "space", "suites", "objective", "budget_margin", "no_start",
 
 def parser(methods: Mapping[str, Method]) -> Parser:
     """The command line of ``astsmc-tune`` over ``methods``."""
-    twins = [p.stem for p in VALIDATION_TWINS.values()]
     p = Parser(prog=PROG, description="Tune a controller on validation suites (Ray Tune, Optuna TPE).")
     p.add_argument("method", metavar="METHOD", nargs="?", choices=list(methods), help=f"what to tune: {list(methods)}")
     p.add_argument("--space", help="search-space YAML file (default: the shipped astsmc_eval/search_spaces/METHOD.yml)")
@@ -476,7 +476,7 @@ def parser(methods: Mapping[str, Method]) -> Parser:
         "--suites",
         "--suite",
         nargs="+",
-        help=f"suite names or YAML/JSON paths, validation seeds only (default: the validation twins {twins})",
+        help=f"suite names or YAML/JSON paths, validation seeds only (default: the validation twins {TWINS})",
     )
     p.add_argument(
         "--objective",
@@ -556,14 +556,13 @@ def _settings(args: argparse.Namespace, methods: Mapping[str, Method], command: 
         raise ValueError(f"expected METHOD, one of {list(methods)} (or --resume --out DIR)")
     method = methods[args.method]
     space = method_space(method, args.space)
-    suites = load_suites(args.suites or [p.stem for p in VALIDATION_TWINS.values()], args.episodes)
     starts = [] if args.no_start else [space.flat(d) for d in method.defaults()]
     trials = args.trials or DEFAULT_TRIALS
     data = SweepData(
         method=method.name,
         space=space.as_data(),
-        suites=list(args.suites or [p.stem for p in VALIDATION_TWINS.values()]),
-        episodes={s.name: s.episodes for s in suites},
+        suites=list(args.suites or TWINS),
+        episodes={},  # the suites' episodes, once _main has loaded them
         episodes_per_suite=args.episodes,
         trials=trials,
         workers=args.workers or DEFAULT_WORKERS,
@@ -585,7 +584,10 @@ def _main(args: argparse.Namespace, argv: Sequence[str] | None, methods: Mapping
     method, sweep = _settings(args, methods, command)  # every input is checked before Ray starts
     space = space_from_data(sweep.space, method.name, method.params, "sweep space")
     suites = load_suites(sweep.suites, sweep.episodes_per_suite)
-    if {s.name: s.episodes for s in suites} != sweep.episodes:
+    episodes = {s.name: s.episodes for s in suites}
+    if not args.resume:
+        sweep = sweep.model_copy(update={"episodes": episodes})
+    elif episodes != sweep.episodes:
         raise ValueError(
             f"--resume: the suites {sweep.suites} changed since the sweep began (episodes {sweep.episodes})"
         )
