@@ -202,11 +202,11 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
 
         Raises:
             ValueError: before any reset, or after a reset that failed (bad options), and for
-                an action that is not a finite array of shape ``(3,)``.
+                an action that is not a finite array of the action space's shape (``(3,)``).
         """
         if not self._ready:
             raise ValueError("step: no episode is loaded; call reset() first (the last reset failed or none was made)")
-        a = check_action(action, (N_JOINTS,))
+        a = check_action(action, self.action_space.shape)
         res = self._batch.step(a[None, :])
         failed = bool(res.failed[0])
         info = {

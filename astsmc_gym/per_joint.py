@@ -31,6 +31,10 @@ With the residual env's ``observer`` (39 entries), joint i's two extra entries (
 integral and disturbance estimate, rows 33 + i and 36 + i) come after entry 10, and the code
 is at 13-15 (16 entries).
 
+With the residual env's adaptation channel (``adaptation_range`` > 1, actions ``(6,)``: the
+voltages a, then the adaptation channel b), the per-joint policy returns two actions, (a_i,
+b_i), and the arm's action is (a_1, a_2, a_3, b_1, b_2, b_3).
+
 Its reward is joint i's share of the residual env's reward: -mean_k (e_i[k] / 10 deg)^2 minus
 ``rate_penalty * |r_i - r_prev,i| / residual_limit``; the mean of the three is the residual
 env's reward.
@@ -67,9 +71,11 @@ def joint_observation_space(residual_obs_size: int = RESIDUAL_OBS_SIZE) -> space
     return spaces.Box(-FEATURE_CLIP, FEATURE_CLIP, (residual_obs_size // N_JOINTS + N_JOINTS,), np.float32)
 
 
-def joint_action_space() -> spaces.Box:
-    """The per-joint policy's action space, ``Box(-1, 1, (1,))``."""
-    return spaces.Box(-1.0, 1.0, (1,), np.float32)
+def joint_action_space(channels: int = 1) -> spaces.Box:
+    """The per-joint policy's action space, ``Box(-1, 1, (channels,))``: joint i's voltage
+    action a_i, then (with the adaptation channel) its b_i.
+    """
+    return spaces.Box(-1.0, 1.0, (channels,), np.float32)
 
 
 def split_joints(features: np.ndarray) -> np.ndarray:
@@ -88,23 +94,25 @@ def split_joints(features: np.ndarray) -> np.ndarray:
     return np.concatenate((per_joint, codes), axis=2).reshape(m * N_JOINTS, per + N_JOINTS)
 
 
-def merge_joint_actions(actions: np.ndarray) -> np.ndarray:
-    """Per-joint actions ``(3 m, 1)`` (or ``(3 m,)``) back as actions of the arm ``(m, 3)``."""
+def merge_joint_actions(actions: np.ndarray, channels: int = 1) -> np.ndarray:
+    """Per-joint actions ``(3 m, channels)`` (or ``(3 m,)`` for one channel) back as actions of
+    the arm ``(m, 3 channels)``: channel c of joint i goes to entry 3 c + i.
+    """
     a = np.asarray(actions)
-    if a.size % N_JOINTS:
-        raise ValueError(f"actions: expected 3 m per-joint actions, got {a.size}")
-    return a.reshape(-1, N_JOINTS)
+    if a.size % (N_JOINTS * channels):
+        raise ValueError(f"actions: expected 3 m per-joint actions ({channels} entries each), got {a.size} entries")
+    return a.reshape(-1, N_JOINTS, channels).transpose(0, 2, 1).reshape(-1, N_JOINTS * channels)
 
 
 class JointSharedAgent:
     """A per-joint agent (anything with SB3's ``predict``, trained on 14 entries, or 16 with
-    the observer, and one action) as an agent of the residual env: ``predict`` takes residual
-    observations ``(m, 33)`` or ``(33,)`` (39 with the observer) and returns the three
-    joints' actions ``(m, 3)`` or ``(3,)``.
+    the observer, and ``channels`` actions) as an agent of the residual env: ``predict`` takes
+    residual observations ``(m, 33)`` or ``(33,)`` (39 with the observer) and returns the three
+    joints' actions ``(m, 3 channels)`` or ``(3 channels,)``.
     """
 
-    def __init__(self, agent: Any) -> None:
-        self.agent = agent
+    def __init__(self, agent: Any, channels: int = 1) -> None:
+        self.agent, self.channels = agent, int(channels)
 
     def predict(
         self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = False
@@ -113,5 +121,5 @@ class JointSharedAgent:
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
         a, _ = self.agent.predict(split_joints(obs.reshape(-1, obs.shape[-1])), deterministic=deterministic)
-        merged = merge_joint_actions(a)
+        merged = merge_joint_actions(a, self.channels)
         return (merged[0] if single else merged), None

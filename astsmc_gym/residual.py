@@ -8,6 +8,15 @@ power 2 keeps the full range and gives small actions a finer resolution). With `
 the controller is switched off and the agent's voltage is the whole command
 (the pure-RL comparison).
 
+With ``adaptation_range`` R > 1 the action has a second channel, b in [-1, 1]^3 (the action is
+then ``(6,)``: a, then b): for the decision it multiplies the base's adaptation gain by
+R^b, db_hat/dt = -(kappa R^b) theta_d s, so the agent can slow (b < 0) or speed (b > 0) the
+adaptation while its voltage moves the arm. A zero action still reproduces the base bit for bit
+(R^0 = 1 exactly). Why: with Table 1's kappa = 2, the adaptation and a voltage that speeds the
+arm form an oscillator of angular frequency |theta_d| sqrt(kappa) that chatters
+(docs/residual-rl.md); with the channel the agent can work with the adaptation instead of
+fighting it, and the base is still Table 1's ASTSMC.
+
 Agent observation (33 entries, float32, each scaled to order one and clipped to [-10, 10]):
 
 =====  ==========================================  ==============  ==========
@@ -77,6 +86,8 @@ __all__ = [
     "ObserverMemory",
     "ResidualAgentPolicy",
     "ResidualBatch",
+    "action_channels",
+    "adaptation_scale",
     "base_command",
     "default_residual_limit",
     "make_base",
@@ -123,8 +134,13 @@ class BaseController(Protocol):
         """(z, b_hat) for ``n`` fresh episodes."""
         ...
 
-    def control(self, obs: Observation, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """One control period: the unsaturated command [V] ``(n, 3)`` and the next state."""
+    def control(
+        self, obs: Observation, state: tuple[np.ndarray, ...], kappa_scale: np.ndarray | None = None
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """One control period: the unsaturated command [V] ``(n, 3)`` and the next state;
+        ``kappa_scale`` ``(n, 3)`` multiplies the adaptation gain for the period (None or
+        exactly 1: the controller's own law, bit for bit).
+        """
         ...
 
 
@@ -148,8 +164,25 @@ def make_base(base_factory: BaseFactory | None, dt: float, kappa: float | None) 
     return base_factory(dt, kappa)
 
 
+def action_channels(adaptation_range: float) -> int:
+    """Channels of the action: 1 (the voltage a), or 2 (a, then the adaptation channel b)
+    when ``adaptation_range`` R > 1; the action has ``3 * channels`` entries.
+    """
+    return 2 if adaptation_range > 1.0 else 1
+
+
+def adaptation_scale(b: np.ndarray, adaptation_range: float) -> np.ndarray:
+    """R^b, the factor on the base's adaptation gain, from the adaptation channel b in
+    [-1, 1], ``(n, 3)``; exactly 1 where b = 0.
+    """
+    return np.power(float(adaptation_range), np.asarray(b, dtype=np.float64))
+
+
 def base_command(
-    controller: BaseController | None, obs: Observation, state: tuple[np.ndarray, ...]
+    controller: BaseController | None,
+    obs: Observation,
+    state: tuple[np.ndarray, ...],
+    kappa_scale: np.ndarray | None = None,
 ) -> tuple[np.ndarray, Any]:
     """ASTSMC's command for one period [V], rounded to float32 as a policy of the base env
     sends it, and its next state; zeros (and the state unchanged) without a controller.
@@ -159,7 +192,10 @@ def base_command(
     """
     if controller is None:
         return np.zeros_like(obs.theta), state
-    u, next_state = controller.control(obs, state)
+    if kappa_scale is None:  # a base without the adaptation channel need not take the argument
+        u, next_state = controller.control(obs, state)
+    else:
+        u, next_state = controller.control(obs, state, kappa_scale)
     return u.astype(np.float32).astype(np.float64), next_state
 
 
@@ -241,6 +277,7 @@ class ResidualBatch:
         residual_power: exponent of the map from action to residual (module docstring).
         observer: add the error's integral and the disturbance estimate (entries 33-38).
         error_l1_weight: weight w of the reward's optional L1 term (module docstring).
+        adaptation_range: R of the adaptation channel (module docstring); 1: no channel.
         base_factory: builds the controller underneath (:class:`BaseController`), called
             with ``(dt, base_kappa)``; required even with ``base=False``, whose features
             still use its slope and initial state.
@@ -260,9 +297,12 @@ class ResidualBatch:
         residual_power: float = 1.0,
         observer: bool = False,
         error_l1_weight: float = 0.0,
+        adaptation_range: float = 1.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
+        self.adaptation_range = float(adaptation_range)
+        self.channels = action_channels(self.adaptation_range)
         self.error_l1_weight = float(error_l1_weight)
         self._mem = ObserverMemory.zeros(n) if observer else None
         self.power = float(residual_power)
@@ -339,9 +379,12 @@ class ResidualBatch:
     def step(self, action: np.ndarray) -> StepResult:
         """One decision: ``decision_period`` control periods with the residual held.
 
-        ``action`` is the agent's, ``(n, 3)``, finite; values beyond [-1, 1] are clipped.
+        ``action`` is the agent's, ``(n, 3)`` (``(n, 6)`` with the adaptation channel),
+        finite; values beyond [-1, 1] are clipped.
         """
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        both = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        a = both[:, :N_JOINTS]
+        scale = adaptation_scale(both[:, N_JOINTS:], self.adaptation_range) if self.channels == 2 else None
         shaped = shape_action(a, self.power)
         residual = shaped * self.limit_v
         n, p = self.n, self.period
@@ -357,7 +400,7 @@ class ResidualBatch:
         for k in range(p):
             error_trace[:, k] = self.arm.error()
             parts = split_observation(obs)
-            u_base, state = base_command(self.controller, parts, state)
+            u_base, state = base_command(self.controller, parts, state, scale)
             command = u_base + residual
             if mem is not None:
                 mem = observer_period(mem, parts, command, self.dt)
@@ -388,6 +431,8 @@ class ResidualBatch:
         self._a_prev = a
         reward = reward / p - self.rate_penalty * np.mean(change, axis=1)
         extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
+        if scale is not None:
+            extra["kappa_scale"] = scale
         if joint is not None:
             extra["joint_error_reward"] = joint / p
             extra["joint_reward"] = joint / p - self.rate_penalty * change
@@ -402,8 +447,9 @@ class ResidualAgentPolicy(BatchedPolicy):
 
     It runs the same ASTSMC, builds the agent's observation with :func:`residual_features`
     every ``decision_period`` periods of each episode, holds the agent's action in between,
-    and adds the residual ``residual_limit * sign(a) |a|^residual_power`` volts: on the base
-    env it acts exactly as the agent did in ``ThreeDofArmResidual-v0``. ``agent`` is anything
+    and adds the residual ``residual_limit * sign(a) |a|^residual_power`` volts (and, with
+    ``adaptation_range`` > 1, scales the base's adaptation gain by R^b): on the base env it
+    acts exactly as the agent did in ``ThreeDofArmResidual-v0``. ``agent`` is anything
     with SB3's ``predict`` (a trained model); ``base_factory`` builds the controller underneath,
     as for :class:`ResidualBatch`.
     """
@@ -420,9 +466,12 @@ class ResidualAgentPolicy(BatchedPolicy):
         base_kappa: float | None = None,
         residual_power: float = 1.0,
         observer: bool = False,
+        adaptation_range: float = 1.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         super().__init__(dt=dt)
+        self.adaptation_range = float(adaptation_range)
+        self.channels = action_channels(self.adaptation_range)
         self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
         self.power, self.observer = float(residual_power), bool(observer)
         self._base = make_base(base_factory, dt, base_kappa)
@@ -444,15 +493,17 @@ class ResidualAgentPolicy(BatchedPolicy):
             base_kappa=settings.base_kappa,
             residual_power=settings.residual_power,
             observer=settings.observer,
+            adaptation_range=settings.adaptation_range,
             base_factory=base_factory,
         )
 
     def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
-        """ASTSMC's (z, b_hat), the last command, the held action and the period counter,
-        then the :class:`ObserverMemory` with ``observer``.
+        """ASTSMC's (z, b_hat), the last command, the held action ``(n, 3 channels)`` and the
+        period counter, then the :class:`ObserverMemory` with ``observer``.
         """
         z, b_hat = self._base.initial_state(n)
-        own = (z, b_hat, np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS)))
+        held = np.zeros((n, N_JOINTS * self.channels))
+        own = (z, b_hat, np.zeros((n, N_JOINTS)), held, np.zeros((n, N_JOINTS)))
         return own + (tuple(ObserverMemory.zeros(n)) if self.observer else ())
 
     def control(self, obs: Any, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
@@ -464,7 +515,7 @@ class ResidualAgentPolicy(BatchedPolicy):
         a_held = a_held.copy()
         if decide.any():
             feats = residual_features(
-                raw[decide], z[decide], b_hat[decide], u_prev[decide], a_held[decide], self._slope
+                raw[decide], z[decide], b_hat[decide], u_prev[decide], a_held[decide, :N_JOINTS], self._slope
             )
             if mem is not None:
                 seen = Observation(*(x[decide] for x in obs))
@@ -472,9 +523,10 @@ class ResidualAgentPolicy(BatchedPolicy):
                 mem = ObserverMemory(*(x.copy() for x in mem))
                 mem.assign(decide, observer_restart(mem.rows(decide), seen))
             a, _ = self.agent.predict(feats, deterministic=True)
-            a_held[decide] = np.clip(np.asarray(a, dtype=np.float64).reshape(-1, N_JOINTS), -1.0, 1.0)
-        u_base, (z, b_hat) = base_command(self.controller, obs, (z, b_hat))
-        residual = shape_action(a_held, self.power) * self.limit_v
+            a_held[decide] = np.clip(np.asarray(a, dtype=np.float64).reshape(-1, N_JOINTS * self.channels), -1.0, 1.0)
+        scale = adaptation_scale(a_held[:, N_JOINTS:], self.adaptation_range) if self.channels == 2 else None
+        u_base, (z, b_hat) = base_command(self.controller, obs, (z, b_hat), scale)
+        residual = shape_action(a_held[:, :N_JOINTS], self.power) * self.limit_v
         u = u_base + residual
         self.last = {"u": u, "u_base": u_base, "residual": residual}
         own = (z, b_hat, u_base, a_held, count + 1)

@@ -18,13 +18,16 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
 * ``observer``: True adds the error's leaky integral and a disturbance estimate to the
   observation (39 entries instead of 33; default False);
 * ``error_l1_weight``: weight w >= 0 of the reward's L1 term -w mean |e| / 10 deg (default 0);
+* ``adaptation_range``: R >= 1; R > 1 adds the adaptation channel b (the action is then
+  ``(6,)``: the voltage a, then b), which multiplies the base's adaptation gain by R^b for the
+  decision (default 1: no channel; needs ``base``);
 * ``base_factory``: builds the controller underneath (:class:`~astsmc_gym.residual.BaseController`),
   called with ``(dt, base_kappa)``. This package holds no controller: the registered
   ``ThreeDofArmResidual-v0`` injects the paper's ASTSMC through its entry point in
   :mod:`astsmc_baselines.residual`; the classes here need the argument.
 
-Action: ``Box(-1, 1, (3,), float32)``; beyond the bounds it is clipped. A zero action
-reproduces ASTSMC exactly.
+Action: ``Box(-1, 1, (3,), float32)`` (``(6,)`` with the adaptation channel); beyond the
+bounds it is clipped. A zero action reproduces ASTSMC exactly.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ from astsmc_gym.residual import (
     RESIDUAL_OBS_SIZE,
     BaseFactory,
     ResidualBatch,
+    action_channels,
     default_residual_limit,
     make_base,
 )
@@ -67,16 +71,23 @@ class ResidualSettings(NamedTuple):
     residual_power: float = 1.0  #: exponent of the map from action to residual
     observer: bool = False  #: the observation has the error's integral and the disturbance estimate
     error_l1_weight: float = 0.0  #: weight of the reward's L1 term on the error
+    adaptation_range: float = 1.0  #: R of the adaptation channel, kappa R^b (1: no channel)
 
     @property
     def obs_size(self) -> int:
         """Entries of the agent's observation: 33, or 39 with the observer."""
         return OBSERVER_OBS_SIZE if self.observer else RESIDUAL_OBS_SIZE
 
+    @property
+    def action_size(self) -> int:
+        """Entries of the action: 3, or 6 with the adaptation channel."""
+        return N_JOINTS * action_channels(self.adaptation_range)
+
 
 #: upper ends of the residual's settings: far beyond any useful value, and low enough that the
 #: arithmetic stays finite (a base_kappa of 1e308 made the command infinite)
 _MAX_SETTING = {"residual_limit": 1e3, "rate_penalty": 1e6, "error_l1_weight": 1e6, "base_kappa": 1e3}
+MAX_ADAPTATION_RANGE = 1e6  #: R beyond which kappa R^b spans more than 12 decades
 
 
 def _is_real(v: Any) -> bool:
@@ -99,6 +110,7 @@ def residual_settings(
     residual_power: Any = 1.0,
     observer: Any = False,
     error_l1_weight: Any = 0.0,
+    adaptation_range: Any = 1.0,
 ) -> ResidualSettings:
     """The residual env's own arguments (module docstring), checked.
 
@@ -119,6 +131,15 @@ def residual_settings(
             raise ValueError(f"{name}: expected a number in [0, {_MAX_SETTING[name]:g}], got {v!r}")
     if not (_is_real(residual_power) and 1 <= float(residual_power) <= 10):
         raise ValueError(f"residual_power: expected a number in [1, 10] (1: linear), got {residual_power!r}")
+    if not (_is_real(adaptation_range) and 1 <= float(adaptation_range) <= MAX_ADAPTATION_RANGE):
+        raise ValueError(
+            f"adaptation_range: expected a number in [1, {MAX_ADAPTATION_RANGE:g}] (1: no adaptation channel), "
+            f"got {adaptation_range!r}"
+        )
+    if float(adaptation_range) > 1 and not base:
+        raise ValueError(
+            f"adaptation_range: {adaptation_range!r} scales the base's adaptation, but base is False (no base runs)"
+        )
     kappa = None if base_kappa is None else float(base_kappa)
     return ResidualSettings(
         int(decision_period),
@@ -129,6 +150,7 @@ def residual_settings(
         float(residual_power),
         observer,
         float(error_l1_weight),
+        float(adaptation_range),
     )
 
 
@@ -153,7 +175,7 @@ class _ResidualMixin:
 
     def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
         return (
-            spaces.Box(-1.0, 1.0, (N_JOINTS,), np.float32),
+            spaces.Box(-1.0, 1.0, (self.residual_settings.action_size,), np.float32),
             spaces.Box(-FEATURE_CLIP, FEATURE_CLIP, (self.residual_settings.obs_size,), np.float32),
         )
 
@@ -182,6 +204,7 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         residual_power: float = 1.0,
         observer: bool = False,
         error_l1_weight: float = 0.0,
+        adaptation_range: float = 1.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())
@@ -211,6 +234,7 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         residual_power: float = 1.0,
         observer: bool = False,
         error_l1_weight: float = 0.0,
+        adaptation_range: float = 1.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())

@@ -194,7 +194,7 @@ class ThreeDofArmVectorEnv(VectorEnv):
         """Apply ``actions`` [V], shape ``(num_envs, 3)``, for one control period."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = check_action(actions, (self.num_envs, N_JOINTS))
+        a = check_action(actions, (self.num_envs, *self.single_action_space.shape))
         res = self._batch.step(a)
         obs, reward, terminated, truncated = res.obs, res.reward, res.failed, res.truncated
         self._time = res.time

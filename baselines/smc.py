@@ -108,8 +108,16 @@ class SuperTwistingSMC(BatchedPolicy):
         """S = e_d + lambda e [deg/s], shape ``(n, 3)``."""
         return (obs.theta_ref_d - obs.theta_d) + self.slope * (obs.theta_ref - obs.theta)
 
-    def control(self, obs: Observation, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """One period of the control law; returns the unsaturated voltage [V] and next state."""
+    def control(
+        self, obs: Observation, state: tuple[np.ndarray, ...], kappa_scale: np.ndarray | None = None
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """One period of the control law; returns the unsaturated voltage [V] and next state.
+
+        ``kappa_scale`` ``(n, 3)`` (a learned residual's adaptation channel,
+        :mod:`astsmc_gym.residual`) multiplies kappa in this period's adaptation step,
+        db_hat = -tau (kappa kappa_scale) theta_d s; a scale of exactly 1 gives the same
+        bits as None.
+        """
         z, b_hat = state
         e_d = obs.theta_ref_d - obs.theta_d
         s = e_d + self.slope * (obs.theta_ref - obs.theta)
@@ -130,7 +138,8 @@ class SuperTwistingSMC(BatchedPolicy):
             sta = self.k * root * sigma + z_next
         model = obs.theta_ref_dd - b_hat * obs.theta_d - self.c * obs.theta + self.slope * e_d
         u = (model + sta) / self.a
-        b_next = b_hat - tau * self.kappa * obs.theta_d * s
+        kappa = self.kappa if kappa_scale is None else self.kappa * kappa_scale
+        b_next = b_hat - tau * kappa * obs.theta_d * s
         self.last = {"s": s, "z": z, "b_hat": b_hat, "u": u}
         return u, (z_next, b_next)
 

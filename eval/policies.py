@@ -52,7 +52,7 @@ from astsmc_baselines.smc import ASTSMC, KAPPA_RAD, STSMC
 from astsmc_baselines.tuned_gains import read_gains, shipped_gains, tuned_policy
 from astsmc_eval.ensemble import MANIFEST, MeanAgent, manifest_path, read_manifest
 from astsmc_eval.models import load_sb3_policy
-from astsmc_gym.params import DT
+from astsmc_gym.params import DT, N_JOINTS
 from astsmc_gym.per_joint import JointSharedAgent
 from astsmc_gym.policy import BatchedPolicy
 from astsmc_gym.residual import ResidualAgentPolicy
@@ -267,7 +267,9 @@ def agent_policy(agent: Any, settings: ResidualSettings, dt: float = DT, per_joi
     [s]; a per-joint agent (:mod:`astsmc_gym.per_joint`) acts for each joint in turn. What the
     leaderboard, training's validation and ``astsmc-tune residual`` all score.
     """
-    return ResidualAgentPolicy.from_settings(JointSharedAgent(agent) if per_joint else agent, settings, dt, astsmc_base)
+    if per_joint:
+        agent = JointSharedAgent(agent, settings.action_size // N_JOINTS)
+    return ResidualAgentPolicy.from_settings(agent, settings, dt, astsmc_base)
 
 
 def load_residual_agent(path: str | Path, dt: float = DT) -> Any:

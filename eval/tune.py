@@ -252,8 +252,8 @@ def load_suites(names: Sequence[str], episodes: int | None = None) -> list[Suite
         outside = [seed for seed in s.seeds if seed not in VALIDATION_SEEDS]
         if outside:
             raise ValueError(
-                f"suite {s.name!r} ({name}): seed {outside[0]} is not a validation seed; tuning uses only seeds "
-                f"{VALIDATION_SEEDS.start}-{VALIDATION_SEEDS.stop - 1} (never a test or training seed)"
+                f"suite {s.name!r} ({name}): seed {outside[0]} is not a validation seed; tuning and validation "
+                f"use only seeds {VALIDATION_SEEDS.start}-{VALIDATION_SEEDS.stop - 1} (never a test or training seed)"
             )
         if any(s.name == t.name for t in suites):
             raise ValueError(f"--suites: two suites are named {s.name!r}; expected distinct suites")

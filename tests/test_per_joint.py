@@ -32,7 +32,7 @@ def test_split_joints_puts_each_joints_entries_and_code_in_its_row(size, per):
 def test_split_joints_refuses_a_wrong_shape():
     with pytest.raises(ValueError, match=r"expected shape \(m, 33\) or \(m, 39\) \(observer\), got \(2, 30\)"):
         split_joints(np.zeros((2, 30)))
-    with pytest.raises(ValueError, match="expected 3 m per-joint actions, got 4"):
+    with pytest.raises(ValueError, match=r"expected 3 m per-joint actions \(1 entries each\), got 4 entries"):
         merge_joint_actions(np.zeros(4))
 
 

@@ -46,6 +46,13 @@ ENV = "ThreeDofArmResidual-v0"
         ({"n_epochs": 4}, "unknown key(s) ['n_epochs'] for SAC"),
         ({"bogus": 1}, "unknown key(s) ['bogus'] for SAC"),
         ({"eval_episodes": 10_000}, "eval_episodes: input should be less than or equal to 100"),
+        ({"scenario": "windy"}, "scenario: expected one of the presets ["),
+        ({"scenario": 3}, "scenario: input should be a valid string"),
+        ({"eval_suite": "realistic-test"}, "seed 4000000 is not a validation seed"),
+        ({"eval_suite": "nowhere"}, "nowhere"),
+        ({"initial_adaptation": -0.5}, "initial_adaptation: -0.5 needs the adaptation channel"),
+        ({"initial_adaptation": -1.0, "env_kwargs": {"adaptation_range": 10.0}}, "initial_adaptation: input should be"),
+        ({"env_kwargs": {"adaptation_range": 0.5}}, "env_kwargs.adaptation_range: input should be greater than"),
     ],
 )
 def test_config_files_are_checked_strictly_in_one_line(extra, message, tmp_path):

@@ -3,8 +3,10 @@
 * The actor's last layer is zeroed, so the initial policy's mean action is 0: the agent
   starts as ASTSMC alone. Its initial action std is ``initial_std``.
 * During ``learning_starts`` SB3 fills the buffer with ``action_space.sample()``: uniform,
-  full-scale residuals. :class:`DoNoHarmMixin` replaces them by small zero-mean Gaussian
-  actions of std ``warmup_std`` (clipped to the bounds).
+  full-scale residuals. :class:`DoNoHarmMixin` replaces them by small Gaussian actions of std
+  ``warmup_std`` (clipped to the bounds) about the initial policy's mean.
+* :func:`set_initial_mean` moves some entries of that initial mean away from 0 (the
+  adaptation channel's ``initial_adaptation``, :mod:`astsmc_train.config`).
 
 The subclasses keep SB3's file format: a saved model loads with ``SAC.load`` (or ours).
 """
@@ -18,7 +20,7 @@ import numpy as np
 import torch as th
 from stable_baselines3 import PPO, SAC, TD3
 
-__all__ = ["ALGORITHMS", "ResidualPPO", "ResidualSAC", "ResidualTD3", "zero_last_layer"]
+__all__ = ["ALGORITHMS", "ResidualPPO", "ResidualSAC", "ResidualTD3", "set_initial_mean", "zero_last_layer"]
 
 
 class RolloutStartMixin:
@@ -36,9 +38,12 @@ class RolloutStartMixin:
 
 
 class DoNoHarmMixin:
-    """Small zero-mean warm-up actions instead of uniform samples (off-policy algorithms)."""
+    """Small warm-up actions about ``warmup_mean`` (default 0) instead of uniform samples
+    (off-policy algorithms).
+    """
 
     warmup_std: float = 0.1
+    warmup_mean: Any = 0.0  #: a number or an array of the action's shape, in [-1, 1]
 
     def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> Any:
         if self.num_timesteps < learning_starts:  # type: ignore[attr-defined]
@@ -46,7 +51,7 @@ class DoNoHarmMixin:
                 self._warmup_rng = np.random.default_rng(getattr(self, "seed", None))
             rng = self._warmup_rng
             shape = (n_envs, *self.action_space.shape)  # type: ignore[attr-defined]
-            scaled = np.clip(rng.normal(0.0, self.warmup_std, shape), -1.0, 1.0).astype(np.float32)
+            scaled = np.clip(rng.normal(self.warmup_mean, self.warmup_std, shape), -1.0, 1.0).astype(np.float32)
             return self.policy.unscale_action(scaled), scaled  # type: ignore[attr-defined]
         return super()._sample_action(learning_starts, action_noise, n_envs)  # type: ignore[misc]
 
@@ -70,6 +75,29 @@ def zero_last_layer(model: Any, initial_std: float | None = None) -> None:
             model.policy.action_net.bias.zero_()
             if initial_std is not None:
                 model.policy.log_std.fill_(math.log(initial_std))
+
+
+def set_initial_mean(model: Any, entries: list[int], value: float) -> None:
+    """After :func:`zero_last_layer`: the initial policy's mean action is ``value`` in (-1, 1)
+    at ``entries`` of the action (the output layer's bias atanh(value): SAC and TD3 squash
+    with tanh), 0 elsewhere; the warm-up actions are drawn about the same mean.
+
+    Raises:
+        ValueError: for PPO (its actions are not squashed) or a value outside (-1, 1).
+    """
+    if not -1.0 < value < 1.0:
+        raise ValueError(f"initial mean action: expected a number in (-1, 1), got {value!r}")
+    with th.no_grad():
+        if isinstance(model, SAC):
+            model.actor.mu.bias[entries] = math.atanh(value)
+        elif isinstance(model, TD3):
+            for net in (model.actor, model.actor_target):
+                [m for m in net.mu if isinstance(m, th.nn.Linear)][-1].bias[entries] = math.atanh(value)
+        else:
+            raise ValueError(f"initial mean action: for SAC and TD3, not {type(model).__name__}")
+    mean = np.zeros(model.action_space.shape, dtype=np.float64)
+    mean[entries] = value
+    model.warmup_mean = mean
 
 
 class ResidualSAC(RolloutStartMixin, DoNoHarmMixin, SAC):

@@ -116,7 +116,7 @@ class ValidationCallback(BaseCallback):
     def validate(self) -> float:
         """Score the current agent, log it, and save it if it is the best so far."""
         policy = agent_policy(self.model, self.residual, self.dt, self.per_joint)
-        r = rollout(policy, self.suite.scenario, self.suite.seeds, dt=self.dt)
+        r = rollout(policy, self.suite.scenario, self.suite.seeds, **{**self.suite.env_settings, "dt": self.dt})
         score = float(metrics.rms_score(r.error).mean())
         point = {
             "timesteps": int(self.model.num_timesteps),

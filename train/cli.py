@@ -38,8 +38,8 @@ import yaml
 from astsmc_eval.cli import Parser, bounded_int, run
 from astsmc_eval.io import check_writable, write_atomic, write_with
 from astsmc_gym import RESIDUAL_ENV_ID
-from astsmc_gym.params import DT
-from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, Suite, check_training_seeds, load_suite
+from astsmc_gym.params import DT, N_JOINTS
+from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, Suite, check_training_seeds
 from astsmc_train.config import MAX_BUDGET, PROJECT_KEYS, PROJECT_ONLY_KEYS
 
 __all__ = ["check_out_folder", "load_hyperparams", "main", "resolve_params", "saved_args", "train"]
@@ -107,7 +107,7 @@ def load_hyperparams(algo: str, config: str | Path | None = None, env_id: str = 
     try:
         validation_episodes(params)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"eval_episodes: {e}") from None
+        raise ValueError(f"{where}: eval_suite / eval_episodes: {e}") from None
     return params
 
 
@@ -152,9 +152,13 @@ def check_params(params: dict[str, Any], algo: str, where: str) -> dict[str, Any
 
 def validation_episodes(params: dict[str, Any]) -> Suite:
     """The validation episodes a run scores its checkpoints on: the first ``eval_episodes``
-    (16 by default) of the validation suite.
+    (16 by default) of ``eval_suite`` (default: the randomized validation suite; validation
+    seeds only, as ``astsmc-tune`` takes them).
     """
-    return load_suite(VALIDATION_SUITE).head(int(params.get("eval_episodes", 16)))
+    from astsmc_eval.tune import load_suites
+
+    (suite,) = load_suites([str(params.get("eval_suite", VALIDATION_SUITE.stem))], int(params.get("eval_episodes", 16)))
+    return suite
 
 
 def _sb3_arguments(algo: str) -> list[str]:
@@ -229,7 +233,7 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
     from stable_baselines3.common.vec_env import VecMonitor
 
     from astsmc_baselines.residual import make_residual_vector_env
-    from astsmc_train.algorithms import ALGORITHMS, zero_last_layer
+    from astsmc_train.algorithms import ALGORITHMS, set_initial_mean, zero_last_layer
     from astsmc_train.callbacks import MAX_VALIDATIONS
     from astsmc_train.vec_env import NativeVecEnv, PerJointVecEnv
 
@@ -254,7 +258,9 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
     if not isinstance(env_kwargs, dict):
         raise ValueError(f"env_kwargs: expected a mapping, got {env_kwargs!r}")
     try:
-        venv = make_residual_vector_env(num_envs=n_envs, scenario="randomized", dt=DT, **env_kwargs)
+        venv = make_residual_vector_env(
+            num_envs=n_envs, scenario=params.get("scenario", "randomized"), dt=DT, **env_kwargs
+        )
     except TypeError as e:  # an unknown keyword
         raise ValueError(f"env_kwargs: {e}") from None
     residual = venv.residual_settings
@@ -282,7 +288,7 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
     try:
         suite = validation_episodes(params)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"eval_episodes: {e}") from None
+        raise ValueError(f"eval_suite / eval_episodes: {e}") from None
     tb = str(out / "tb")
 
     def make_model() -> Any:
@@ -298,6 +304,9 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         zero_last_layer(model, initial_std)
         if hasattr(model, "warmup_std"):
             model.warmup_std = warmup_std
+        if params.get("initial_adaptation") is not None:  # the adaptation channel's entries: b_i
+            entries = [1] if per_joint else list(range(N_JOINTS, 2 * N_JOINTS))  # a joint's (a_i, b_i), or the arm's
+            set_initial_mean(model, entries, float(params["initial_adaptation"]))
         return model
 
     return Built(

@@ -12,7 +12,11 @@ Keys are of three kinds:
 * this project's (:data:`PROJECT_KEYS`): ``env_kwargs`` (the residual env's settings, see
   :mod:`astsmc_gym.residual_env`), ``warmup_std``, ``initial_std``, ``eval_freq``,
   ``eval_episodes``, ``checkpoint_freq``, ``noise_type``, ``noise_std``, ``per_joint``,
-  ``joint_weights``.
+  ``joint_weights``, ``scenario`` (the training episodes' scenario preset, default
+  ``randomized``), ``eval_suite`` (the validation suite the checkpoints are scored on, default
+  ``randomized-validation``; validation seeds only) and ``initial_adaptation`` (b0 in (-1, 1):
+  the actor's initial mean of the env's adaptation channel, so the agent starts from a slowed
+  adaptation, kappa R^b0, while a zero action stays Table 1's ASTSMC; SAC and TD3).
 
 Limits (every integer that sizes an allocation or a loop has one, checked before the run's
 folder is created; the error names the key, the limit and the value):
@@ -39,6 +43,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field
 
+from astsmc_gym.scenarios import PRESETS
 from astsmc_gym.schema import NonNegative, Number, Positive, StrictModel, check
 
 __all__ = [
@@ -77,6 +82,9 @@ PROJECT_KEYS = (
     "noise_std",
     "per_joint",
     "joint_weights",
+    "scenario",
+    "eval_suite",
+    "initial_adaptation",
 )
 #: this project's keys rl-baselines3-zoo does not know (it handles env_kwargs and the action noise)
 PROJECT_ONLY_KEYS = tuple(k for k in PROJECT_KEYS if k not in ("env_kwargs", "noise_type", "noise_std"))
@@ -101,6 +109,7 @@ class ResidualEnvKwargs(StrictModel):
     residual_power: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
     observer: bool = False
     error_l1_weight: NonNegative = 0.0
+    adaptation_range: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
 
 
 class NetArch(StrictModel):
@@ -138,6 +147,9 @@ class TrainConfig(StrictModel):
     noise_std: NonNegative | None = None
     per_joint: bool = False
     joint_weights: Annotated[list[Positive], Field(min_length=3, max_length=3)] | None = None
+    scenario: Annotated[str, Field(min_length=1, max_length=64)] = "randomized"
+    eval_suite: Annotated[str, Field(min_length=1, max_length=64)] = "randomized-validation"
+    initial_adaptation: Annotated[float, Field(gt=-1, lt=1, allow_inf_nan=False)] | None = None
     # stable-baselines3's (SAC, TD3, PPO)
     learning_rate: Schedule | None = None
     buffer_size: Annotated[int, Field(ge=1, le=MAX_BUFFER_SIZE)] | None = None
@@ -188,6 +200,17 @@ def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], wh
     config = check(TrainConfig, params, where)
     if config.joint_weights is not None and not config.per_joint:
         raise ValueError(f"{where}: joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
+    if config.scenario not in PRESETS:
+        raise ValueError(f"{where}: scenario: expected one of the presets {sorted(PRESETS)}, got {config.scenario!r}")
+    if config.initial_adaptation is not None:
+        env = config.env_kwargs or ResidualEnvKwargs()
+        if env.adaptation_range <= 1:
+            raise ValueError(
+                f"{where}: initial_adaptation: {config.initial_adaptation!r} needs the adaptation channel "
+                "(env_kwargs: adaptation_range > 1)"
+            )
+        if algo == "ppo":
+            raise ValueError(f"{where}: initial_adaptation: for SAC and TD3 (squashed actions), not PPO")
     if config.noise_type is not None and config.noise_std is None:
         raise ValueError(f"{where}: noise_type: 'normal' needs noise_std, the std of the action noise")
     if config.batch_size is not None and config.buffer_size is not None and config.batch_size > config.buffer_size:

@@ -29,7 +29,7 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from astsmc_gym.params import N_JOINTS
-from astsmc_gym.per_joint import joint_action_space, joint_observation_space, split_joints
+from astsmc_gym.per_joint import joint_action_space, joint_observation_space, merge_joint_actions, split_joints
 
 __all__ = ["EpisodeRecord", "NativeVecEnv", "PerJointVecEnv"]
 
@@ -242,8 +242,15 @@ class PerJointVecEnv(NativeVecEnv):
         self.venv = venv
         venv._batch.joint_rewards = True
         size = venv.single_observation_space.shape[0]
-        VecEnv.__init__(self, N_JOINTS * venv.num_envs, joint_observation_space(size), joint_action_space())
+        self._channels = venv.single_action_space.shape[0] // N_JOINTS
+        VecEnv.__init__(
+            self, N_JOINTS * venv.num_envs, joint_observation_space(size), joint_action_space(self._channels)
+        )
         self._actions = None
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Remember the per-joint actions ``(3 n, channels)`` as the native env's ``(n, 3 channels)``."""
+        self._actions = merge_joint_actions(np.array(actions, dtype=np.float32), self._channels)
 
     def _view(self, obs: np.ndarray) -> np.ndarray:
         """Joint i of episode r is sub-env ``3 r + i``."""

@@ -1,8 +1,11 @@
 """Probe what a residual can do on top of ASTSMC, with hand-written (not learned) agents.
 
 Two agents, each on ASTSMC as specified (kappa = 2), with the slow adaptation of the same law
-in radians (kappa = 2 (pi/180)^2 = 6.09e-4, :data:`~astsmc_baselines.smc.KAPPA_RAD`) and with its
-adaptation switched off (kappa = 0), scored with the shared metric (RMS [deg], TV(u) [V/s]) on validation episodes:
+in radians (kappa = 2 (pi/180)^2 = 6.09e-4, :data:`~astsmc_baselines.smc.KAPPA_RAD`), with the
+adaptation the residual env's adaptation channel gives at b = -1 (kappa = 2 / R, R =
+``--adaptation-range``) and with its adaptation switched off (kappa = 0), scored with the
+shared metric (RMS [deg], TV(u) [V/s]) on the first ``--episodes`` episodes of a validation
+suite (``--suite``, with its sensing and actuation, as the leaderboard scores):
 
 - bang-off: a = sign(e + lead * e_d) while that predicted error exceeds ``off`` deg, else 0
   (per joint; e, e_d read from the agent's observation), through
@@ -19,8 +22,9 @@ angular frequency |theta_d| sqrt(kappa) [rad/s with theta_d in deg/s]. ASTSMC al
 slowly (e decays as exp(-n t), n = 2 /s); a residual that moves the arm faster raises theta_d
 to hundreds of deg/s, and the loop's period (15 ms at 300 deg/s) falls to the decision period.
 
-Run: ``astsmc-analysis residual-probe [--episodes 16] [--limit 3] [--off 3] [--lead 0.05]
-[--target pid]``.
+Run: ``astsmc-analysis residual-probe [--suite randomized-validation] [--episodes 16]
+[--limit 3] [--off 3] [--lead 0.05] [--target pid-conservative] [--adaptation-range 1e4]``
+(a tuned target, such as ``pid-tuned``, takes the gains shipped for the suite's test twin).
 """
 
 from __future__ import annotations
@@ -35,11 +39,12 @@ from astsmc_baselines.residual import astsmc_base
 from astsmc_baselines.smc import ASTSMC, KAPPA_RAD
 from astsmc_eval.cli import Parser, positive_int, run
 from astsmc_eval.policies import make_policy
+from astsmc_eval.tune import load_suites
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.policy import BatchedPolicy, Observation
 from astsmc_gym.residual import DECISION_PERIOD, ResidualAgentPolicy, base_command
-from astsmc_gym.suites import VALIDATION_SUITE, load_suite
+from astsmc_gym.suites import VALIDATION_SUITE, VALIDATION_TWINS
 
 __all__ = ["BangOff", "OracleResidual", "main"]
 
@@ -108,6 +113,11 @@ def _non_negative(text: str) -> float:
 def parser() -> Parser:
     """The tool's command line."""
     p = Parser(prog=PROG, description=__doc__.splitlines()[0])
+    p.add_argument(
+        "--suite",
+        default=VALIDATION_SUITE.stem,
+        help=f"a validation suite, name or YAML/JSON path (default {VALIDATION_SUITE.stem})",
+    )
     p.add_argument("--episodes", type=positive_int, default=16, help="validation episodes (default 16)")
     p.add_argument("--limit", type=_non_negative, default=3.0, help="bang-off residual limit [V]")
     p.add_argument(
@@ -115,19 +125,37 @@ def parser() -> Parser:
     )
     p.add_argument("--lead", type=_non_negative, default=0.05, help="bang-off prediction horizon of the error [s]")
     p.add_argument("--target", default="pid-conservative", help="the oracle's target controller (a policy name)")
+    p.add_argument(
+        "--adaptation-range",
+        type=_at_least_one,
+        default=1e4,
+        help="R of the residual env's adaptation channel: rows with kappa = 2 / R, its b = -1 (default 1e4)",
+    )
     return p
+
+
+def _at_least_one(text: str) -> float:
+    """An argparse ``type``: a finite number >= 1 (the adaptation channel's R)."""
+    value = _non_negative(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 1, got {text!r}")
+    return value
 
 
 def body(args: Any) -> int:
     """Print the probe's table."""
-    suite = load_suite(VALIDATION_SUITE).head(args.episodes)
+    (suite,) = load_suites([args.suite], args.episodes)
+    twin = {p.stem: test for test, p in VALIDATION_TWINS.items()}.get(suite.name)
 
     def score(policy: Any) -> tuple[float, float]:
-        r = rollout(policy, suite.scenario, suite.seeds)
+        r = rollout(policy, suite.scenario, suite.seeds, **suite.env_settings)
         return float(metrics.rms_score(r.error).mean()), float(metrics.tv_rate(r.u, r.dt).mean())
 
-    rows = [(f"{args.target} (the oracle's target)", "", "", *score(make_policy(args.target)))]
-    for kappa in (2.0, KAPPA_RAD, 0.0):
+    def target() -> Any:
+        return make_policy(args.target, suite=twin)
+
+    rows = [(f"{args.target} (the oracle's target)", "", "", *score(target()))]
+    for kappa in (2.0, KAPPA_RAD, 2.0 / args.adaptation_range, 0.0):
         rows.append((f"ASTSMC (kappa {kappa:.3g})", "", "", *score(ASTSMC(kappa=kappa))))
         bang = ResidualAgentPolicy(
             BangOff(args.off, args.lead), residual_limit=args.limit, base_kappa=kappa, base_factory=astsmc_base
@@ -137,12 +165,13 @@ def body(args: Any) -> int:
             (DECISION_PERIOD, 3.0),
             (DECISION_PERIOD, 10.0),
             (DECISION_PERIOD, 20.0),
+            (5, 10.0),
             (1, 3.0),
             (1, 20.0),
         ):
-            oracle = OracleResidual(make_policy(args.target), limit, period, kappa=kappa)
+            oracle = OracleResidual(target(), limit, period, kappa=kappa)
             rows.append(("  + oracle residual", period, limit, *score(oracle)))
-    print(f"{suite.episodes} validation episodes; bang-off: off {args.off} deg, lead {args.lead} s")
+    print(f"{suite.name}, {suite.episodes} episodes; bang-off: off {args.off} deg, lead {args.lead} s")
     print(f"  {'policy':<34} {'decision [ms]':>13} {'limit [V]':>9} {'RMS [deg]':>10} {'TV(u) [V/s]':>12}")
     for name, period, limit, rms, tv in rows:
         print(f"  {name:<34} {period!s:>13} {limit!s:>9} {rms:10.3f} {tv:12.1f}")
