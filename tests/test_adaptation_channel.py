@@ -185,3 +185,19 @@ def test_the_agent_starts_from_its_initial_adaptation_and_a_zero_voltage(tmp_pat
     assert model.warmup_mean.tolist() == [0.0, -0.99]
     with pytest.raises(ValueError, match=r"expected a number in \(-1, 1\), got 1.0"):
         set_initial_mean(model, [1], 1.0)
+
+
+@pytest.mark.parametrize("per_joint", [False, True])
+def test_members_of_neighbouring_seeds_draw_disjoint_training_episodes(per_joint, tmp_path):
+    # SB3's seed= re-seeds the env with seed + i; astsmc-train puts back seed * n_envs + i
+    pytest.importorskip("stable_baselines3")
+    import argparse
+
+    from astsmc_train.cli import build, load_hyperparams
+
+    params = {**load_hyperparams("sac"), "n_envs": 4, "per_joint": per_joint, "joint_weights": None}
+    streams = {}
+    for seed in (0, 1, 2):
+        built = build(argparse.Namespace(algo="sac", seed=seed, threads=1), params, tmp_path)
+        streams[seed] = built.env.venv._venv_seeds()
+    assert streams == {0: [0, 1, 2, 3], 1: [4, 5, 6, 7], 2: [8, 9, 10, 11]}

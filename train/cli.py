@@ -271,7 +271,6 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         raise ValueError("joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
     env = VecMonitor(PerJointVecEnv(venv, params.get("joint_weights")) if per_joint else NativeVecEnv(venv))
     periods_per_step = residual.decision_period * n_envs / env.num_envs  # control periods per SB3 timestep
-    env.seed(seeds[0])
     cls = ALGORITHMS[args.algo]
     saved = copy.deepcopy(params)  # SB3 adds entries to the policy_kwargs it is given
     sb3_keys = [k for k in saved if k not in EXTRA_KEYS]
@@ -301,6 +300,9 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         except (TypeError, ValueError, AssertionError, KeyError) as e:
             why = " ".join(f"{type(e).__name__}: {e}".split())
             raise ValueError(f"config: cannot build {args.algo.upper()} from these hyperparameters ({why})") from None
+        # SB3's seed= re-seeded the env's episodes with seed + i: put back the member's own streams,
+        # seed * n_envs + i, so that members of neighbouring seeds draw disjoint training episodes
+        env.seed(seeds[0])
         zero_last_layer(model, initial_std)
         if hasattr(model, "warmup_std"):
             model.warmup_std = warmup_std
