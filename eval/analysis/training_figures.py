@@ -1,13 +1,15 @@
 """Figures of a training run: the learning curve and ASTSMC against ASTSMC + residual.
 
-Run: ``astsmc-analysis training-figures RUN_DIR [--out DIR] [--seed SEED]`` (RUN_DIR: a run of
-``astsmc-train``, an ensemble's folder (``--seeds``), or a shipped model's folder, e.g.
-``eval/shipped/residual-sac``). Writes ``learning_curve.png`` (validation RMS [deg] against
-agent decisions, from the run's ``validation.json``, one curve per member of an ensemble and the
-ensemble's own validation RMS, with the levels of ASTSMC (Table 1), of the base the residual was
-trained on when its adaptation gain differs, and of PID on the same validation suite drawn) and
-``tracking_residual.png`` (the three joints on one ``randomized-test`` episode, ASTSMC alone
-and with the run's best agent, or the ensemble).
+Run: ``astsmc-analysis training-figures RUN_DIR [--out DIR] [--suite randomized-test] [--seed
+SEED]`` (RUN_DIR: a run of ``astsmc-train``, an ensemble's folder (``--seeds``), or a shipped
+model's folder, e.g. ``eval/shipped/residual-sac``). Writes ``learning_curve.png`` (validation
+RMS [deg] against agent decisions, from the run's ``validation.json``, one curve per member of
+an ensemble and the ensemble's own validation RMS, with the levels of ASTSMC (Table 1), of the
+base the residual was trained on when its adaptation gain differs, and of PID (the
+conservative design and ``pid-tuned``) on the same validation episodes, the run's
+``eval_suite``, drawn) and ``tracking_residual.png`` (the three joints on one episode of the
+test suite ``--suite``, ASTSMC alone and with the run's best agent, or the ensemble). Every
+rollout has its suite's sensing.
 """
 
 from __future__ import annotations
@@ -25,12 +27,13 @@ from astsmc_eval.cli import Parser, bounded_int
 from astsmc_eval.ensemble import manifest_path, read_manifest
 from astsmc_eval.io import check_out_dir, write_with
 from astsmc_eval.policies import load_residual_agent, make_policy
+from astsmc_eval.tune import load_suites
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.params import N_JOINTS
 from astsmc_gym.per_joint import JointSharedAgent
 from astsmc_gym.residual import ResidualAgentPolicy
-from astsmc_gym.suites import FIRST_TEST_SEED, VALIDATION_SUITE, Suite, get_suite, load_suite
+from astsmc_gym.suites import FIRST_TEST_SEED, VALIDATION_SUITE, VALIDATION_TWINS, Suite, get_suite
 
 __all__ = ["learning_curve", "main", "tracking_comparison"]
 
@@ -54,11 +57,16 @@ def _levels(policy: ResidualAgentPolicy, episodes: Suite) -> list[tuple[str, flo
     if policy.controller is not None and not np.array_equal(policy.controller.kappa, ASTSMC().kappa):
         kappa = float(policy.controller.kappa[0])
         refs.append((f"base alone (ASTSMC, kappa {kappa:.3g})", policy.controller, "tab:cyan"))
-    refs.append(("PID", make_policy("pid-conservative"), "tab:green"))
-    return [
-        (label, float(metrics.rms_score(rollout(p, episodes.scenario, episodes.seeds).error).mean()), colour)
-        for label, p, colour in refs
-    ]
+    twin = {p.stem: test for test, p in VALIDATION_TWINS.items()}.get(episodes.name)
+    refs.append(("PID (conservative)", make_policy("pid-conservative"), "tab:green"))
+    refs.append(("pid-tuned", make_policy("pid-tuned", suite=twin), "tab:olive"))
+    return [(label, _rms(p, episodes), colour) for label, p, colour in refs]
+
+
+def _rms(policy: Any, episodes: Suite) -> float:
+    """The shared metric of ``policy`` on ``episodes``, with their suite's sensing [deg]."""
+    r = rollout(policy, episodes.scenario, episodes.seeds, **episodes.env_settings)
+    return float(metrics.rms_score(r.error).mean())
 
 
 def member_runs(run: Path) -> list[Path]:
@@ -71,10 +79,10 @@ def validation_episodes(run: Path) -> Suite:
     """The validation episodes the run scored its checkpoints on (its ``eval_episodes``, 16 by
     default), so that the reference levels are drawn on the same episodes as the curve.
     """
-    suite = load_suite(VALIDATION_SUITE)
     config = member_runs(run)[0] / "config.yml"
     cfg = (yaml.safe_load(config.read_text()) or {}) if config.is_file() else {}
-    return suite.head(min(suite.episodes, int(cfg.get("eval_episodes", 16))))
+    (suite,) = load_suites([str(cfg.get("eval_suite", VALIDATION_SUITE.stem))], int(cfg.get("eval_episodes", 16)))
+    return suite
 
 
 def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
@@ -97,14 +105,16 @@ def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
         label = "ASTSMC + residual (validation)" if len(runs) == 1 else f"member {member.name} (validation)"
         ax.plot(steps, rms, "o-", ms=3 if len(runs) > 1 else 6, color=f"C{3 + k}", alpha=0.9, label=label)
     if len(runs) > 1:
-        score = float(metrics.rms_score(rollout(policy, episodes.scenario, episodes.seeds).error).mean())
+        score = _rms(policy, episodes)
         label = f"ensemble of {len(runs)} (mean action): {score:.2f} deg"
         ax.plot([end], [score], "*", ms=14, color="black", label=label)
     for label, level, colour in _levels(policy, episodes):
         ax.axhline(level, color=colour, ls="--", label=f"{label}: {level:.2f} deg")
     ax.set_xlabel(f"agent decisions (of {policy.period * policy.dt * 1e3:g} ms, all joints)")
     ax.set_ylabel("RMS tracking error [deg]")
-    ax.set_title(f"Learning curve, {run.name} ({n} validations of {episodes.episodes} episodes)", fontsize=10)
+    ax.set_title(
+        f"Learning curve, {run.name} ({n} validations on {episodes.episodes} {episodes.name} episodes)", fontsize=10
+    )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -112,14 +122,16 @@ def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
     plt.close(fig)
 
 
-def tracking_comparison(policy: ResidualAgentPolicy, path: Path, seed: int | None = None) -> None:
-    """One randomized-test episode: ASTSMC alone against ASTSMC + the residual agent."""
+def tracking_comparison(
+    policy: ResidualAgentPolicy, path: Path, seed: int | None = None, suite_name: str = "randomized-test"
+) -> None:
+    """One episode of the test suite ``suite_name``: ASTSMC alone against ASTSMC + the residual agent."""
     import matplotlib.pyplot as plt
 
-    suite = get_suite("randomized-test")
+    suite = get_suite(suite_name)
     seed = suite.seeds[0] if seed is None else seed
-    base = rollout(ASTSMC(), suite.scenario, [seed], record=True)
-    res = rollout(policy, suite.scenario, [seed], record=True)
+    base = rollout(ASTSMC(), suite.scenario, [seed], record=True, **suite.env_settings)
+    res = rollout(policy, suite.scenario, [seed], record=True, **suite.env_settings)
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for j, ax in enumerate(axes):
         ax.plot(base.time, base.theta_ref[0, :, j], "k--", lw=1.0, label="reference")
@@ -137,7 +149,7 @@ def tracking_comparison(policy: ResidualAgentPolicy, path: Path, seed: int | Non
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"randomized-test, seed {seed}")
+    fig.suptitle(f"{suite.name}, seed {seed}")
     fig.tight_layout()
     write_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
@@ -151,10 +163,11 @@ def parser() -> Parser:
     p = Parser(prog=PROG, description="Figures of a training run.")
     p.add_argument("run", help="the run's folder (written by astsmc-train), or a shipped model's")
     p.add_argument("--out", help="output folder (default: the run's folder)")
+    p.add_argument("--suite", default="randomized-test", help="test suite of the tracking figure")
     p.add_argument(
         "--seed",
-        type=bounded_int(FIRST_TEST_SEED, 2**62),  # the figure is titled randomized-test: a test seed
-        help="randomized-test seed of the tracking figure (default: its first)",
+        type=bounded_int(FIRST_TEST_SEED, 2**62),  # the figure is titled with a test suite: a test seed
+        help="the tracking figure's episode, a seed of --suite (default: its first)",
     )
     return p
 
@@ -172,7 +185,12 @@ def body(args: Any) -> int:
     out = Path(args.out) if args.out else run
     policy = load_residual_agent(model_file(run))
     learning_curve(run, policy, out / "learning_curve.png")
-    tracking_comparison(policy, out / "tracking_residual.png", args.seed)
+    suite = get_suite(args.suite)
+    if suite.seeds[0] < FIRST_TEST_SEED:
+        raise ValueError(f"--suite: {args.suite!r} is not a test suite (its seeds start at {suite.seeds[0]})")
+    if args.seed is not None and args.seed not in suite.seeds:
+        raise ValueError(f"--seed: {args.seed} is not a seed of {suite.name!r} ({suite.seeds[0]}-{suite.seeds[-1]})")
+    tracking_comparison(policy, out / "tracking_residual.png", args.seed, args.suite)
     print(f"wrote {out / 'learning_curve.png'} and {out / 'tracking_residual.png'}")
     return 0
 
