@@ -4,14 +4,20 @@ trials in one process, measured in the same run (goal: overhead < 10 % at 2 work
 For W = 1 and W = 2 workers, each round runs ``astsmc-tune``'s engine as the command does
 (:func:`astsmc_eval.sweep.run_sweep` on :func:`astsmc_eval.ray_cluster.ray_session`, the
 trainable :func:`astsmc_eval.tune.classical_trainable`, ``trials.json`` written after every
-trial), then the same trials in this process: a fresh study of the sweep's seed and starts
-(:func:`astsmc_eval.sweep.make_study`) asks a batch of W, each proposal is checked against the
-Ray sweep's ``trials.json`` params, evaluated (``space.values`` -> :func:`astsmc_eval.tune.evaluate`
--> :func:`astsmc_eval.tune.report`) and told, batch by batch. The serial reference therefore
-includes the sampler's ask and tell, as the sweep does; its objectives must equal the Ray sweep's
-bit for bit (asserted). The same-run ASTSMC reference of ``--objective relative`` is computed
-once, before the rounds (it also compiles the kernels in this process; Ray's fresh workers load
-them from numba's cache, which counts as Ray's overhead).
+trial), and the same trials in this process: a fresh study of the sweep's seed and starts
+(:func:`astsmc_eval.sweep.make_study`) asks a batch of W, evaluates each proposal
+(``space.values`` -> :func:`astsmc_eval.tune.evaluate` -> :func:`astsmc_eval.tune.report`) and
+tells, batch by batch. The serial reference therefore includes the sampler's ask and tell, as the
+sweep does; its proposals and objectives must equal the Ray sweep's bit for bit (asserted).
+
+The machine drifts: the same serial trials can take 10 % longer in one phase of a run than in
+another (docs/speed.md), as much as the goal. So the serial reference brackets the sweep: its
+first half of the batches runs just before the Ray sweep and its second half just after, and
+the bench prints how much the two halves' time per trial differ (the drift it saw).
+
+The same-run ASTSMC reference of ``--objective relative`` is computed once, before the rounds
+(it also compiles the kernels in this process; Ray's fresh workers load them from numba's
+cache, which counts as Ray's overhead).
 
 Prints, for each W (the min over ``--repeats`` rounds of each time):
 
@@ -136,30 +142,43 @@ def ray_sweep(setup: Setup, trials: int, workers: int, tmp: Path) -> dict[str, A
     }
 
 
-def serial(setup: Setup, records: list[TrialRecord], workers: int) -> dict[str, Any]:
-    """The same trials in this process, batch by batch through the same sampler; asserts the
-    same points and the same objectives, bit for bit.
+class Serial:
+    """The sweep's trials in this process, batch by batch through the same sampler, in parts
+    (:meth:`run`), so that they can bracket the Ray sweep; :meth:`check` asserts the same points
+    and the same objectives as the sweep's, bit for bit.
     """
-    t0 = time.perf_counter()
-    study, _, _ = make_study(setup.space, SEED, setup.starts[: len(records)], (), workers)
-    dist = setup.space.distributions()
-    per_trial = []
-    for b in range(0, len(records), workers):
-        batch = records[b : b + workers]
-        asked = [study.ask(dist) for _ in batch]
-        for trial, rec in zip(asked, batch, strict=True):
-            assert trial.params == rec.params, f"trial {rec.number}: serial {trial.params} != Ray {rec.params}"
-            t = time.perf_counter()
-            values = setup.space.values(trial.params)
-            result = tune.evaluate(lambda s, v=values: setup.method.policy(v, s), setup.suites)
-            reported = tune.report(result, setup.suites, setup.reference, MARGIN)
-            per_trial.append(time.perf_counter() - t)
-            assert reported["objective"] == rec.objective, (
-                f"trial {rec.number}: serial objective {reported['objective']!r} != Ray's {rec.objective!r}"
-            )
-        for trial, rec in zip(asked, batch, strict=True):
-            study.tell(trial, rec.objective)
-    return {"wall": time.perf_counter() - t0, "trial_time": sum(per_trial)}
+
+    def __init__(self, setup: Setup, trials: int, workers: int) -> None:
+        self.setup, self.workers = setup, workers
+        self.study, _, _ = make_study(setup.space, SEED, setup.starts[:trials], (), workers)
+        self.done: list[tuple[dict[str, Any], float]] = []  # (params, objective) of each trial
+        self.walls: list[float] = []  # wall time of each part [s]
+        self.trial_time = 0.0  # the trials' own time [s]
+
+    def run(self, trials: int) -> None:
+        """The next ``trials`` trials (a multiple of the batch size W)."""
+        t0 = time.perf_counter()
+        dist = self.setup.space.distributions()
+        for _ in range(0, trials, self.workers):
+            asked = [self.study.ask(dist) for _ in range(self.workers)]
+            values = []
+            for trial in asked:
+                t = time.perf_counter()
+                v = self.setup.space.values(trial.params)
+                result = tune.evaluate(lambda s, v=v: self.setup.method.policy(v, s), self.setup.suites)
+                values.append(tune.report(result, self.setup.suites, self.setup.reference, MARGIN)["objective"])
+                self.trial_time += time.perf_counter() - t
+            for trial, value in zip(asked, values, strict=True):
+                self.study.tell(trial, value)
+                self.done.append((trial.params, value))
+        self.walls.append(time.perf_counter() - t0)
+
+    def check(self, records: list[TrialRecord]) -> None:
+        """The Ray sweep's trials are these, bit for bit."""
+        assert len(records) == len(self.done), f"Ray ran {len(records)} trials, the serial loop {len(self.done)}"
+        for rec, (params, value) in zip(records, self.done, strict=True):
+            assert rec.params == params, f"trial {rec.number}: serial {params} != Ray {rec.params}"
+            assert rec.objective == value, f"trial {rec.number}: serial objective {value!r} != Ray's {rec.objective!r}"
 
 
 def _plain_trial(method: str, params: dict[str, Any], suites: list[Any], reference: Any) -> float:
@@ -232,21 +251,27 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp:
         for r in range(args.repeats):
             for w in (1, 2):
+                ref = Serial(setup, args.trials, w)
+                first = args.trials // (2 * w) * w  # the first half of the batches, before the sweep
+                ref.run(first)
                 with tune_cache_only(args.tune_cache):
                     ray = ray_sweep(setup, args.trials, w, Path(tmp))
+                ref.run(args.trials - first)
                 records = ray.pop("records")
-                ref = serial(setup, records, w)
-                ray["plain"] = plain(setup, records, w) if w > 1 else ref["wall"]
-                runs[w].append({**ray, "serial": ref["wall"], "serial_trial_time": ref["trial_time"]})
+                ref.check(records)
+                ray["plain"] = plain(setup, records, w) if w > 1 else sum(ref.walls)
+                drift = (ref.walls[1] / (args.trials - first)) / (ref.walls[0] / first) - 1 if first else 0.0
+                runs[w].append({**ray, "serial": sum(ref.walls), "serial_trial_time": ref.trial_time, "drift": drift})
                 x = runs[w][-1]
                 print(
                     f"  round {r + 1}, W={w}: ray.init {x['init']:.1f} s, sweep {x['sweep']:.1f} s, "
-                    f"shutdown {x['shutdown']:.1f} s; same trials in one process {x['serial']:.1f} s"
+                    f"shutdown {x['shutdown']:.1f} s; same trials in one process {x['serial']:.1f} s "
+                    f"({ref.walls[0]:.1f} s before the sweep, {ref.walls[1]:.1f} s after: {drift:+.1%} per trial)"
                     + (f", in {w} plain processes {x['plain']:.1f} s" if w > 1 else "")
                     + f" (objectives equal); load {os.getloadavg()[0]:.2f}",
                     flush=True,
                 )
-    best = {w: {k: min(x[k] for x in rs) for k in rs[0]} for w, rs in runs.items()}
+    best = {w: {k: min(x[k] for x in rs) for k in rs[0] if k != "drift"} for w, rs in runs.items()}
     n = args.trials
     print(f"min over {args.repeats} round(s) of each time:")
     for w, b in best.items():
