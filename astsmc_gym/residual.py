@@ -10,12 +10,16 @@ the controller is switched off and the agent's voltage is the whole command
 
 With ``adaptation_range`` R > 1 the action has a second channel, b in [-1, 1]^3 (the action is
 then ``(6,)``: a, then b): for the decision it multiplies the base's adaptation gain by
-R^b, db_hat/dt = -(kappa R^b) theta_d s, so the agent can slow (b < 0) or speed (b > 0) the
-adaptation while its voltage moves the arm. A zero action still reproduces the base bit for bit
-(R^0 = 1 exactly). Why: with Table 1's kappa = 2, the adaptation and a voltage that speeds the
-arm form an oscillator of angular frequency |theta_d| sqrt(kappa) that chatters
-(docs/residual-rl.md); with the channel the agent can work with the adaptation instead of
-fighting it, and the base is still Table 1's ASTSMC.
+R^min(b, 0), db_hat/dt = -(kappa R^min(b, 0)) theta_d s, so the agent can slow the adaptation
+(b < 0) while its voltage moves the arm; b >= 0 keeps Table 1's. A zero action still
+reproduces the base bit for bit (R^0 = 1 exactly).
+
+Why: with Table 1's kappa = 2, the adaptation and a voltage that speeds the arm form an
+oscillator of angular frequency |theta_d| sqrt(kappa) that chatters (docs/residual-rl.md); with
+the channel the agent can work with the adaptation instead of fighting it, and the base is still
+Table 1's ASTSMC. The channel never speeds the adaptation: SAC's entropy term pushes an action
+off its bounds, and an adaptation R times faster than Table 1's chattered the arm off its
+envelope in the first training run of a two-sided channel (docs/residual-rl.md).
 
 Agent observation (33 entries, float32, each scaled to order one and clipped to [-10, 10]):
 
@@ -172,10 +176,10 @@ def action_channels(adaptation_range: float) -> int:
 
 
 def adaptation_scale(b: np.ndarray, adaptation_range: float) -> np.ndarray:
-    """R^b, the factor on the base's adaptation gain, from the adaptation channel b in
-    [-1, 1], ``(n, 3)``; exactly 1 where b = 0.
+    """R^min(b, 0), the factor on the base's adaptation gain, from the adaptation channel b in
+    [-1, 1], ``(n, 3)``: from 1 / R at b = -1 to exactly 1 for b >= 0.
     """
-    return np.power(float(adaptation_range), np.asarray(b, dtype=np.float64))
+    return np.power(float(adaptation_range), np.minimum(np.asarray(b, dtype=np.float64), 0.0))
 
 
 def base_command(
@@ -448,7 +452,7 @@ class ResidualAgentPolicy(BatchedPolicy):
     It runs the same ASTSMC, builds the agent's observation with :func:`residual_features`
     every ``decision_period`` periods of each episode, holds the agent's action in between,
     and adds the residual ``residual_limit * sign(a) |a|^residual_power`` volts (and, with
-    ``adaptation_range`` > 1, scales the base's adaptation gain by R^b): on the base env it
+    ``adaptation_range`` > 1, scales the base's adaptation gain by R^min(b, 0)): on the base env it
     acts exactly as the agent did in ``ThreeDofArmResidual-v0``. ``agent`` is anything
     with SB3's ``predict`` (a trained model); ``base_factory`` builds the controller underneath,
     as for :class:`ResidualBatch`.

@@ -19,7 +19,7 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
   observation (39 entries instead of 33; default False);
 * ``error_l1_weight``: weight w >= 0 of the reward's L1 term -w mean |e| / 10 deg (default 0);
 * ``adaptation_range``: R >= 1; R > 1 adds the adaptation channel b (the action is then
-  ``(6,)``: the voltage a, then b), which multiplies the base's adaptation gain by R^b for the
+  ``(6,)``: the voltage a, then b), which multiplies the base's adaptation gain by R^min(b, 0) for the
   decision (default 1: no channel; needs ``base``);
 * ``base_factory``: builds the controller underneath (:class:`~astsmc_gym.residual.BaseController`),
   called with ``(dt, base_kappa)``. This package holds no controller: the registered
@@ -71,7 +71,7 @@ class ResidualSettings(NamedTuple):
     residual_power: float = 1.0  #: exponent of the map from action to residual
     observer: bool = False  #: the observation has the error's integral and the disturbance estimate
     error_l1_weight: float = 0.0  #: weight of the reward's L1 term on the error
-    adaptation_range: float = 1.0  #: R of the adaptation channel, kappa R^b (1: no channel)
+    adaptation_range: float = 1.0  #: R of the adaptation channel, kappa R^min(b, 0) (1: no channel)
 
     @property
     def obs_size(self) -> int:
@@ -87,7 +87,7 @@ class ResidualSettings(NamedTuple):
 #: upper ends of the residual's settings: far beyond any useful value, and low enough that the
 #: arithmetic stays finite (a base_kappa of 1e308 made the command infinite)
 _MAX_SETTING = {"residual_limit": 1e3, "rate_penalty": 1e6, "error_l1_weight": 1e6, "base_kappa": 1e3}
-MAX_ADAPTATION_RANGE = 1e6  #: R beyond which kappa R^b spans more than 12 decades
+MAX_ADAPTATION_RANGE = 1e12  #: R beyond which kappa / R is below 1e-12 of kappa: off in all but name
 
 
 def _is_real(v: Any) -> bool:

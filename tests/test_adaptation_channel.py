@@ -63,15 +63,15 @@ def test_zero_action_with_the_channel_is_table_1_astsmc_bit_for_bit():
     assert all(np.array_equal(s, np.ones(3)) for s in scales)  # info["kappa_scale"]: R^0 = 1 exactly
 
 
-@pytest.mark.parametrize(("b", "kappa"), [(-1.0, 0.5), (1.0, 8.0), (-0.5, 1.0)])
-def test_the_channel_sets_the_adaptation_gain_to_kappa_times_r_to_the_b(b, kappa):
+@pytest.mark.parametrize(("b", "kappa"), [(-1.0, 0.5), (-0.5, 1.0), (1.0, 2.0), (0.3, 2.0)])
+def test_the_channel_sets_the_adaptation_gain_to_kappa_times_r_to_the_min_of_b_and_0(b, kappa):
     # R = 4: R^b and 2 R^b are exact in binary, so the env must equal ASTSMC(kappa) bit for bit
     env = gym.make(RID, scenario="randomized", adaptation_range=4.0)
     err, u, _ = traces(env, 2, Constant([0, 0, 0, b, b, b]))
     ref = rollout(ASTSMC(kappa=kappa), "randomized", [2])
     np.testing.assert_array_equal(err, ref.error)
     np.testing.assert_array_equal(u, ref.u)
-    assert not np.array_equal(u, rollout(ASTSMC(), "randomized", [2]).u)
+    assert (kappa == 2.0) == np.array_equal(u, rollout(ASTSMC(), "randomized", [2]).u)  # b >= 0: Table 1's
 
 
 def test_the_agent_with_the_channel_acts_on_the_base_env_as_in_the_residual_env():
@@ -139,11 +139,11 @@ def test_checkers_are_clean_with_the_channel():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"adaptation_range": 0.5}, r"adaptation_range: expected a number in \[1, 1e\+06\].*got 0.5"),
+        ({"adaptation_range": 0.5}, r"adaptation_range: expected a number in \[1, 1e\+12\].*got 0.5"),
         ({"adaptation_range": float("nan")}, "adaptation_range: expected"),
         ({"adaptation_range": "wide"}, "adaptation_range: expected"),
         ({"adaptation_range": True}, "adaptation_range: expected"),
-        ({"adaptation_range": 1e7}, "adaptation_range: expected"),
+        ({"adaptation_range": 1e13}, "adaptation_range: expected"),
         ({"adaptation_range": 10.0, "base": False}, "adaptation_range: 10.0 scales the base's adaptation"),
     ],
 )

@@ -2,8 +2,8 @@
 # file over sac.yml (a flat mapping; the keys here replace sac.yml's, env_kwargs whole).
 #   astsmc-train --algo sac --config train/hyperparams/sac-adaptation.yml --seed 0 --out runs/adaptation
 # The action per joint is (a_i, b_i): a_i * 10 V added to ASTSMC's command, b_i scales its
-# adaptation gain to 2 * 1e4^b_i for the decision (a zero action is Table 1's ASTSMC bit for
-# bit). The agent starts at b_i = -0.99 (kappa about 2.2e-4: the adaptation that leaves a
+# adaptation gain to 2 * 1e8^min(b_i, 0) for the decision (a zero action is Table 1's ASTSMC
+# bit for bit). The agent starts at b_i = -0.5 (kappa = 2e-4: the adaptation that leaves a
 # voltage residual room, astsmc-analysis residual-probe --suite realistic-validation) and may
 # move it. It trains on the realistic scenario (sensing noise, delay, actuator lag, input-gain
 # mismatch) with the observer's entries (error integral, disturbance estimate) and is
@@ -16,10 +16,10 @@ env_kwargs:
   decision_period: 5
   error_l1_weight: 0.3
   observer: true
-  adaptation_range: 10000.0
+  adaptation_range: 100000000.0
 per_joint: true
 joint_weights: null
-initial_adaptation: -0.99
+initial_adaptation: -0.5
 scenario: realistic
 eval_suite: realistic-validation
 eval_freq: 375000
