@@ -333,7 +333,33 @@ def test_residual_probe_prints_its_table(capsys):
 
     main(["--episodes", "1"])
     out = capsys.readouterr().out
-    assert out.count("RMS") == 1 and out.count("oracle residual") == 15 and "ASTSMC (kappa 0)" in out
+    assert out.count("RMS") == 1 and out.count("oracle residual") == 24 and "ASTSMC (kappa 0)" in out
+    assert "ASTSMC (kappa 0.0002)" in out  # the adaptation channel's b = -1 at R = 1e4
+
+
+@pytest.mark.slow
+def test_residual_probe_scores_a_suite_with_its_sensing(capsys):
+    from astsmc_eval.analysis.residual_probe import main
+    from astsmc_eval.policies import make_policy
+    from astsmc_gym.suites import get_suite
+
+    suite = get_suite("realistic-validation").head(1)
+    pid = rollout(make_policy("pid-tuned", suite="realistic-test"), suite.scenario, suite.seeds, **suite.env_settings)
+    assert main(["--suite", "realistic-validation", "--episodes", "1", "--target", "pid-tuned"]) == 0
+    target_row = next(line for line in capsys.readouterr().out.splitlines() if "the oracle's target" in line)
+    assert f"{float(metrics.rms_score(pid.error).mean()):.3f}" in target_row
+
+
+def test_residual_probe_refuses_test_seeds_and_a_bad_range(capsys):
+    from astsmc_eval.analysis.residual_probe import main
+
+    for argv, message in (
+        (["--suite", "realistic-test"], "seed 4000000 is not a validation seed"),
+        (["--adaptation-range", "0.5"], "expected a finite number >= 1, got '0.5'"),
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1
 
 
 def test_oracle_residual_bounds():
