@@ -94,7 +94,10 @@ def _tree() -> dict[int, tuple[str, float]]:
             title = " ".join(p.cmdline())[:80]
         except Exception:
             title = ""
-        worker = title.startswith(("ray::ImplicitFunc", "ray::IDLE")) or "default_worker.py" in title
+        # a worker runs tasks and actors under a "ray::" title (ray::IDLE between them, the actor's class
+        # or the task's name while busy); Ray's own processes (raylet, gcs_server, the log monitor, the
+        # dashboard and its agent) keep their program's name
+        worker = title.startswith("ray::") or "default_worker.py" in title
         kind = "worker" if worker else "ray"
         out[p.pid] = (kind, _cpu(p))
     return out

@@ -7,6 +7,9 @@
   ``warmup_std`` (clipped to the bounds) about the initial policy's mean.
 * :func:`set_initial_mean` moves some entries of that initial mean away from 0 (the
   adaptation channel's ``initial_adaptation``, :mod:`astsmc_train.config`).
+* After a teacher's warm start (:mod:`astsmc_train.teacher`) the warm-up actions are the
+  cloned policy's own (``warm_started``), and :class:`ActorDelayMixin` holds the actor for
+  ``actor_delay`` agent steps while the critic learns (SAC).
 
 The subclasses keep SB3's file format: a saved model loads with ``SAC.load`` (or ours).
 """
@@ -20,7 +23,15 @@ import numpy as np
 import torch as th
 from stable_baselines3 import PPO, SAC, TD3
 
-__all__ = ["ALGORITHMS", "ResidualPPO", "ResidualSAC", "ResidualTD3", "set_initial_mean", "zero_last_layer"]
+__all__ = [
+    "ALGORITHMS",
+    "ActorDelayMixin",
+    "ResidualPPO",
+    "ResidualSAC",
+    "ResidualTD3",
+    "set_initial_mean",
+    "zero_last_layer",
+]
 
 
 class RolloutStartMixin:
@@ -44,8 +55,11 @@ class DoNoHarmMixin:
 
     warmup_std: float = 0.1
     warmup_mean: Any = 0.0  #: a number or an array of the action's shape, in [-1, 1]
+    warm_started: bool = False  #: the actor was cloned from a teacher: it acts from the first step
 
     def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> Any:
+        if self.warm_started:
+            return super()._sample_action(0, action_noise, n_envs)  # type: ignore[misc]
         if self.num_timesteps < learning_starts:  # type: ignore[attr-defined]
             if getattr(self, "_warmup_rng", None) is None:
                 self._warmup_rng = np.random.default_rng(getattr(self, "seed", None))
@@ -100,8 +114,31 @@ def set_initial_mean(model: Any, entries: list[int], value: float) -> None:
     model.warmup_mean = mean
 
 
-class ResidualSAC(RolloutStartMixin, DoNoHarmMixin, SAC):
-    """SAC with small warm-up actions."""
+class ActorDelayMixin:
+    """Hold the actor (no gradient step on its weights) while ``num_timesteps`` <
+    ``actor_delay``: the critic, the target critic and the entropy coefficient learn as usual.
+    After a warm start the critic knows nothing of the cloned actor's values; its first
+    gradients would pull the actor anywhere.
+    """
+
+    actor_delay: int = 0  #: agent steps during which the actor is held
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """SB3's gradient steps, with the actor's weights held during the delay."""
+        if self.num_timesteps >= self.actor_delay:  # type: ignore[attr-defined]
+            return super().train(gradient_steps, batch_size)  # type: ignore[misc]
+        params = list(self.actor.parameters())  # type: ignore[attr-defined]
+        for p in params:
+            p.requires_grad_(False)
+        try:
+            return super().train(gradient_steps, batch_size)  # type: ignore[misc]
+        finally:
+            for p in params:
+                p.requires_grad_(True)
+
+
+class ResidualSAC(RolloutStartMixin, ActorDelayMixin, DoNoHarmMixin, SAC):
+    """SAC with small warm-up actions, and the actor held after a warm start."""
 
 
 class ResidualTD3(RolloutStartMixin, DoNoHarmMixin, TD3):

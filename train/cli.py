@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import json
 import math
 import shlex
 import sys
@@ -201,6 +202,8 @@ class Built:
     total: int
     eval_freq: int
     checkpoint_freq: int
+    #: the teacher's warm start of a fresh model (:mod:`astsmc_train.teacher`), or None
+    warm_start: Callable[[Any], Any] | None = None
 
 
 def _positive(params: dict[str, Any], key: str) -> int:
@@ -309,10 +312,47 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         if params.get("initial_adaptation") is not None:  # the adaptation channel's entries: b_i
             entries = [1] if per_joint else list(range(N_JOINTS, 2 * N_JOINTS))  # a joint's (a_i, b_i), or the arm's
             set_initial_mean(model, entries, float(params["initial_adaptation"]))
+        if teacher is not None:  # the actor will be (or was) cloned: it acts from the first step
+            model.warm_started = True
+            model.actor_delay = int(params.get("actor_delay", 0))
         return model
 
+    teacher = params.get("teacher")
+    warm = None
+    if teacher is not None:
+        from astsmc_gym.suites import VALIDATION_TWINS
+        from astsmc_train.teacher import warm_start
+
+        twin = {p.stem: test for test, p in VALIDATION_TWINS.items()}.get(suite.name)
+
+        def warm(model: Any) -> Any:
+            return warm_start(
+                model,
+                teacher,
+                residual,
+                params.get("scenario", "randomized"),
+                member=args.seed,
+                episodes=int(params.get("teacher_episodes", 32)),
+                epochs=int(params.get("bc_epochs", 20)),
+                dagger_rounds=int(params.get("dagger_rounds", 1)),
+                per_joint=per_joint,
+                teacher_adaptation=float(params.get("initial_adaptation") or 0.0),
+                suite=twin,
+                initial_std=initial_std,
+            )
+
     return Built(
-        env, make_model, make_model(), residual, per_joint, periods_per_step, suite, total, eval_freq, checkpoint_freq
+        env,
+        make_model,
+        make_model(),
+        residual,
+        per_joint,
+        periods_per_step,
+        suite,
+        total,
+        eval_freq,
+        checkpoint_freq,
+        warm,
     )
 
 
@@ -412,6 +452,15 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
     start = int(model.num_timesteps)
     asked = max(0, built.total - start)
     t0 = time.perf_counter()
+    if built.warm_start is not None and not resumed:
+        done = built.warm_start(model)
+        write_atomic(out / "warm_start.json", json.dumps(done._asdict(), indent=1) + "\n")
+        print(
+            f"warm start: {done.samples} samples of the teacher cloned in {done.seconds:.0f} s (fit MSE "
+            f"{done.mse:.4f}); on held-out training episodes the teacher scores {done.teacher_rms:.3f} deg, "
+            f"the clone {done.clone_rms:.3f} deg",
+            file=sys.stderr,
+        )
     model.learn(
         asked,
         callback=callbacks,

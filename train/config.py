@@ -16,7 +16,12 @@ Keys are of three kinds:
   ``randomized``), ``eval_suite`` (the validation suite the checkpoints are scored on, default
   ``randomized-validation``; validation seeds only) and ``initial_adaptation`` (b0 in (-1, 1):
   the actor's initial mean of the env's adaptation channel, so the agent starts from a slowed
-  adaptation, kappa R^b0, while a zero action stays Table 1's ASTSMC; SAC and TD3).
+  adaptation, kappa R^b0, while a zero action stays Table 1's ASTSMC; SAC and TD3), and a
+  teacher's warm start (:mod:`astsmc_train.teacher`, SAC only): ``teacher`` (a built-in
+  policy's name, e.g. ``pid-tuned``; its per-suite gains are those of ``eval_suite``'s test
+  twin), ``teacher_episodes`` (training episodes per round, default 32), ``bc_epochs``
+  (passes of the fit, default 20), ``dagger_rounds`` (default 1) and ``actor_delay`` (agent
+  steps during which the actor is held while the critic learns, default 0).
 
 Limits (every integer that sizes an allocation or a loop has one, checked before the run's
 folder is created; the error names the key, the limit and the value):
@@ -34,7 +39,9 @@ folder is created; the error names the key, the limit and the value):
   :data:`MAX_ROLLOUT_STEPS` (PPO's rollout buffer), ``n_epochs`` <= 1000;
 * ``policy_delay`` <= 1000, ``target_update_interval`` <= 1e6, ``sde_sample_freq`` from -1
   to 1e6, ``stats_window_size`` <= 10 000 episodes;
-* ``policy_kwargs``: layers of at most 4096 units, ``n_critics`` <= 10.
+* ``policy_kwargs``: layers of at most 4096 units, ``n_critics`` <= 10;
+* ``teacher_episodes`` <= 1024, ``bc_epochs`` <= 1000, ``dagger_rounds`` <= 10,
+  ``actor_delay`` <= 1e9 agent steps.
 """
 
 from __future__ import annotations
@@ -85,7 +92,14 @@ PROJECT_KEYS = (
     "scenario",
     "eval_suite",
     "initial_adaptation",
+    "teacher",
+    "teacher_episodes",
+    "bc_epochs",
+    "dagger_rounds",
+    "actor_delay",
 )
+#: the warm start's keys: they mean something only with a teacher
+TEACHER_KEYS = ("teacher_episodes", "bc_epochs", "dagger_rounds", "actor_delay")
 #: this project's keys rl-baselines3-zoo does not know (it handles env_kwargs and the action noise)
 PROJECT_ONLY_KEYS = tuple(k for k in PROJECT_KEYS if k not in ("env_kwargs", "noise_type", "noise_std"))
 #: keys the command line sets, refused in a config file with the flag that sets them
@@ -150,6 +164,11 @@ class TrainConfig(StrictModel):
     scenario: Annotated[str, Field(min_length=1, max_length=64)] = "randomized"
     eval_suite: Annotated[str, Field(min_length=1, max_length=64)] = "randomized-validation"
     initial_adaptation: Annotated[float, Field(gt=-1, lt=1, allow_inf_nan=False)] | None = None
+    teacher: Annotated[str, Field(min_length=1, max_length=64)] | None = None
+    teacher_episodes: Annotated[int, Field(ge=1, le=1024)] = 32
+    bc_epochs: Annotated[int, Field(ge=1, le=1000)] = 20
+    dagger_rounds: Annotated[int, Field(ge=0, le=10)] = 1
+    actor_delay: Annotated[int, Field(ge=0, le=MAX_BUDGET)] = 0
     # stable-baselines3's (SAC, TD3, PPO)
     learning_rate: Schedule | None = None
     buffer_size: Annotated[int, Field(ge=1, le=MAX_BUFFER_SIZE)] | None = None
@@ -211,6 +230,7 @@ def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], wh
             )
         if algo == "ppo":
             raise ValueError(f"{where}: initial_adaptation: for SAC and TD3 (squashed actions), not PPO")
+    _check_teacher(config, params, algo, where)
     if config.noise_type is not None and config.noise_std is None:
         raise ValueError(f"{where}: noise_type: 'normal' needs noise_std, the std of the action noise")
     if config.batch_size is not None and config.buffer_size is not None and config.batch_size > config.buffer_size:
@@ -223,3 +243,26 @@ def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], wh
             f"got {config.n_steps} * {config.n_envs}"
         )
     return config.model_dump(exclude_unset=True)
+
+
+def _check_teacher(config: TrainConfig, params: dict[str, Any], algo: str, where: str) -> None:
+    """The warm start's keys: a built-in teacher, SAC, a voltage residual on the ASTSMC."""
+    if config.teacher is None:
+        stray = [k for k in TEACHER_KEYS if k in params]
+        if stray:
+            raise ValueError(f"{where}: {stray[0]}: a warm-start setting, it needs a teacher (teacher: pid-tuned, say)")
+        return
+    from astsmc_eval.policies import BUILTIN
+
+    if config.teacher not in BUILTIN:
+        raise ValueError(
+            f"{where}: teacher: expected a built-in policy, one of {sorted(BUILTIN)}, got {config.teacher!r}"
+        )
+    if algo != "sac":
+        raise ValueError(f"{where}: teacher: the warm start is for SAC, not {algo.upper()}")
+    env = config.env_kwargs or ResidualEnvKwargs()
+    if not env.base or env.residual_power != 1:
+        raise ValueError(
+            f"{where}: teacher: needs a residual on the ASTSMC (base: true) with residual_power 1, "
+            f"got base={env.base}, residual_power={env.residual_power}"
+        )

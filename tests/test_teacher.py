@@ -1,0 +1,219 @@
+"""The teacher's warm start (astsmc_train.teacher): labels are the probe's oracle residual as
+actions, the clone imitates the teacher, the actor is held while the critic learns, and a
+config names only a built-in teacher."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import astsmc_gym
+from astsmc_baselines.smc import ASTSMC
+from astsmc_eval.analysis.residual_probe import OracleResidual
+from astsmc_eval.policies import make_policy
+from astsmc_gym import metrics
+from astsmc_gym.evaluation import rollout
+from astsmc_gym.residual_env import residual_settings
+
+pytest.importorskip("stable_baselines3")
+
+from astsmc_train.algorithms import ResidualSAC
+from astsmc_train.teacher import TeacherResidualPolicy, fit_actor, teacher_rollout, warm_start
+from astsmc_train.vec_env import PerJointVecEnv
+
+RID = astsmc_gym.RESIDUAL_ENV_ID
+SEEDS = [11, 12, 13]
+#: R = 4 and b_T = -0.5: the adaptation gain 2 * 4^-0.5 = 1 exactly
+SETTINGS = residual_settings(decision_period=5, residual_limit=10.0, observer=True, adaptation_range=4.0)
+
+
+class Zero:
+    """An agent that always returns the zero action of the arm (6 entries)."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros((np.asarray(obs).shape[0], 6), np.float32), None
+
+
+@pytest.mark.parametrize("teacher", ["pid-tuned", "oracle"])
+def test_the_teacher_acting_is_the_probes_oracle_residual_bit_for_bit(teacher):
+    mine = TeacherResidualPolicy(make_policy(teacher), SETTINGS, teacher_adaptation=-0.5)
+    probe = OracleResidual(make_policy(teacher), 10.0, 5, kappa=1.0)
+    probe.privileged = teacher == "oracle"
+    probe.set_episode_params = probe.target.set_episode_params if probe.privileged else None
+    assert mine.privileged == probe.privileged
+    a = rollout(mine, "realistic", SEEDS)
+    b = rollout(probe, "realistic", SEEDS)
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.error, b.error)
+
+
+def test_labels_are_the_teachers_residual_and_b_at_every_decision():
+    policy = TeacherResidualPolicy(make_policy("pid-tuned"), SETTINGS, teacher_adaptation=-0.5)
+    r = rollout(policy, "realistic", SEEDS, record=True)
+    rec = policy.labeller
+    obs, labels = np.concatenate(rec.obs), np.concatenate(rec.labels)
+    decisions = r.u.shape[1] // 5
+    assert obs.shape == (len(SEEDS) * decisions, 39) and labels.shape == (len(SEEDS) * decisions, 6)
+    np.testing.assert_array_equal(labels[:, 3:], -0.5)
+    assert np.abs(labels[:, :3]).max() == 1.0  # the 10 V bound is reached, and clipped
+    assert 0.05 < np.mean(np.abs(labels[:, :3])) < 0.9  # a real residual, not the bound everywhere
+
+
+def test_an_agent_acting_is_labelled_by_the_teacher_but_acts_as_itself():
+    labelled = TeacherResidualPolicy(make_policy("pid-tuned"), SETTINGS, -0.5, agent=Zero())
+    a = rollout(labelled, "realistic", SEEDS)
+    b = rollout(ASTSMC(), "realistic", SEEDS)
+    np.testing.assert_array_equal(a.u, b.u)  # a zero action: Table 1's ASTSMC
+    labels = np.concatenate(labelled.labeller.labels)
+    assert np.abs(labels[:, :3]).mean() > 0.05  # the teacher would have corrected it
+
+
+def _model(settings=SETTINGS, seed: int = 0) -> ResidualSAC:
+    venv = gym.make_vec(
+        RID, num_envs=2, vectorization_mode="vector_entry_point", scenario="realistic", **settings._asdict()
+    )
+    return ResidualSAC("MlpPolicy", PerJointVecEnv(venv), policy_kwargs={"net_arch": [64, 64]}, device="cpu", seed=seed)
+
+
+def test_the_fit_lowers_the_error_to_the_teachers_actions():
+    model = _model()
+    rec = teacher_rollout("pid-tuned", SETTINGS, "realistic", [100], teacher_adaptation=-0.5)
+    from astsmc_gym.per_joint import split_joints
+
+    x = split_joints(rec.obs)
+    y = rec.labels.reshape(-1, 2, 3).transpose(0, 2, 1).reshape(-1, 2)
+    before = fit_actor(model, x, y, epochs=0, seed=0)
+    after = fit_actor(model, x, y, epochs=5, seed=0)
+    assert after < 0.5 * before, (before, after)
+
+
+def test_the_warm_started_clone_tracks_like_its_teacher_not_like_astsmc():
+    # sac-teacher.yml's channel: R = 1e8, the teacher at b = -0.5 (kappa = 2e-4)
+    settings = SETTINGS._replace(adaptation_range=1e8)
+    model = _model(settings)
+    done = warm_start(
+        model, "pid-tuned", settings, "realistic", member=0, episodes=8, epochs=10, dagger_rounds=1, per_joint=True,
+        teacher_adaptation=-0.5, suite="realistic-test", initial_std=0.1,
+    )  # fmt: skip
+    held = list(range(800_016, 800_024))  # the block after the first rollout's and the round's: no fit saw it
+    base = float(metrics.rms_score(rollout(ASTSMC(), "realistic", held).error).mean())
+    assert done.samples == 2 * 8 * 2000 * 3 and len(done.rounds_rms) == 1
+    # on the same episodes ASTSMC is far behind the teacher, and the clone closes most of the gap
+    assert done.teacher_rms < 0.5 * base, (done, base)
+    assert done.clone_rms < done.teacher_rms + 0.5 * (base - done.teacher_rms), (done, base)
+    std = np.exp(model.actor.log_std.bias.detach().numpy())
+    np.testing.assert_allclose(std, 0.1, rtol=1e-6)
+
+
+def test_the_warm_start_is_deterministic():
+    runs = []
+    for _ in range(2):
+        model = _model()
+        warm_start(model, "pid-tuned", SETTINGS, "realistic", 0, 2, 2, 0, True, -0.5)
+        runs.append([p.detach().numpy().copy() for p in model.actor.parameters()])
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_actor_is_held_during_the_delay_while_the_critic_learns():
+    model = _model()
+    model.learning_starts = 0
+    model.actor_delay = 10**9
+    model.learn(200)
+    actor = [p.detach().clone() for p in model.actor.parameters()]
+    critic = [p.detach().clone() for p in model.critic.parameters()]
+    model.learn(200, reset_num_timesteps=False)
+    assert all(np.array_equal(a, p.detach()) for a, p in zip(actor, model.actor.parameters(), strict=True))
+    assert not all(np.array_equal(c, p.detach()) for c, p in zip(critic, model.critic.parameters(), strict=True))
+    assert all(p.requires_grad for p in model.actor.parameters())  # given back after each train()
+    model.actor_delay = 0
+    model.learn(200, reset_num_timesteps=False)
+    assert not all(np.array_equal(a, p.detach()) for a, p in zip(actor, model.actor.parameters(), strict=True))
+
+
+def test_a_warm_started_model_acts_with_its_own_policy_during_learning_starts():
+    import torch as th
+
+    model = _model()
+    model.warm_started = True
+    model._last_obs = model.env.reset()
+    th.manual_seed(3)
+    action, _ = model._sample_action(learning_starts=10**6, n_envs=model.env.num_envs)
+    th.manual_seed(3)
+    expected, _ = model.predict(model._last_obs, deterministic=False)
+    np.testing.assert_array_equal(action, expected)  # the policy's own draw, not the warm-up's
+    assert not np.allclose(action, np.clip(action, -0.3, 0.3))  # nor small draws about 0
+
+
+@pytest.mark.parametrize(
+    ("extra", "algo", "match"),
+    [
+        ({"teacher": "my_module:Evil"}, "sac", r"teacher: expected a built-in policy, one of \[.*'pid-tuned'"),
+        ({"teacher": "pid-tuned"}, "td3", "teacher: the warm start is for SAC, not TD3"),
+        ({"bc_epochs": 5}, "sac", "bc_epochs: a warm-start setting, it needs a teacher"),
+        ({"teacher": "pid-tuned", "dagger_rounds": 11}, "sac", "dagger_rounds"),
+        ({"teacher": "pid-tuned", "env_kwargs": {"base": False}}, "sac", "teacher: needs a residual on the ASTSMC"),
+        ({"teacher": "pid-tuned", "env_kwargs": {"residual_power": 2.0}}, "sac", "residual_power=2.0"),
+    ],
+)
+def test_bad_teacher_settings_are_one_line_errors(extra, algo, match):
+    from astsmc_train.cli import check_params, load_hyperparams
+
+    params = {**load_hyperparams(algo), **extra}
+    with pytest.raises(ValueError, match=match) as e:
+        check_params(params, algo, "cfg")
+    assert "\n" not in str(e.value)
+
+
+def test_the_shipped_teacher_config_builds_a_warm_started_sac(tmp_path):
+    from astsmc_train.cli import build, check_params, load_hyperparams
+
+    config = Path(__file__).parents[1] / "train" / "hyperparams" / "sac-teacher.yml"
+    params = check_params(load_hyperparams("sac", config), "sac", "cfg")
+    assert params["teacher"] == "pid-tuned"
+    built = build(argparse.Namespace(algo="sac", seed=0, threads=1), params, tmp_path)
+    assert built.warm_start is not None
+    assert built.model.warm_started and built.model.actor_delay == params["actor_delay"]
+
+
+@pytest.mark.slow
+def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_path, capsys):
+    """A tiny run from sac-teacher.yml: the clone's first validation point is far below
+    ASTSMC's, and a run killed after its first checkpoint resumes (without a second warm start)
+    to the uninterrupted run's end bit for bit.
+    """
+    import yaml
+    from test_train import assert_same_run, killed_after, sidecars
+
+    from astsmc_eval.tune import load_suites
+    from astsmc_train.cli import main
+
+    config = Path(__file__).parents[1] / "train" / "hyperparams" / "sac-teacher.yml"
+    tiny = {
+        **yaml.safe_load(config.read_text()),
+        **{"n_envs": 4, "batch_size": 64, "policy_kwargs": {"net_arch": [64, 64]}, "eval_episodes": 2},
+        **{"teacher_episodes": 4, "bc_epochs": 10, "dagger_rounds": 0, "actor_delay": 240},
+        **{"learning_starts": 0, "eval_freq": 240, "checkpoint_freq": 240},
+    }
+    cfg = tmp_path / "c.yml"
+    cfg.write_text(yaml.safe_dump(tiny))
+    a = tmp_path / "a"
+    argv = ["--algo", "sac", "--timesteps", "720", "--seed", "0", "--config", str(cfg), "--no-progress"]
+    assert main([*argv, "--out", str(a)]) == 0
+    assert "warm start: 24000 samples of the teacher cloned" in capsys.readouterr().err
+    done = json.loads((a / "warm_start.json").read_text())
+    curve = json.loads((a / "validation.json").read_text())
+    (suite,) = load_suites(["realistic-validation"], 2)
+    base = float(metrics.rms_score(rollout(ASTSMC(), suite.scenario, suite.seeds, **suite.env_settings).error).mean())
+    assert curve[0]["rms_deg"] < 0.6 * base, (curve[0], base, done)
+    b = killed_after(a, 240, tmp_path / "b")
+    assert main(["--out", str(b), "--resume", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "resuming from model_240_steps" in err and "warm start" not in err
+    assert sidecars(b / "checkpoints")[-1] == 720
+    assert_same_run(a, b)
