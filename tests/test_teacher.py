@@ -96,13 +96,14 @@ def test_the_warm_started_clone_tracks_like_its_teacher_not_like_astsmc():
     # sac-teacher.yml's channel: R = 1e8, the teacher at b = -0.5 (kappa = 2e-4)
     settings = SETTINGS._replace(adaptation_range=1e8)
     model = _model(settings)
-    done = warm_start(
+    done, (x, y) = warm_start(
         model, "pid-tuned", settings, "realistic", member=0, episodes=8, epochs=10, dagger_rounds=1, per_joint=True,
         teacher_adaptation=-0.5, suite="realistic-test", initial_std=0.1,
     )  # fmt: skip
     held = list(range(800_016, 800_024))  # the block after the first rollout's and the round's: no fit saw it
     base = float(metrics.rms_score(rollout(ASTSMC(), "realistic", held).error).mean())
-    assert done.samples == 2 * 8 * 2000 * 3 and len(done.rounds_rms) == 1
+    assert done.samples == 2 * 8 * 2000 * 3 == len(x) == len(y) and len(done.rounds_rms) == 1
+    assert x.shape[1] == 16 and y.shape[1] == 2 and x.dtype == y.dtype == np.float32
     # on the same episodes ASTSMC is far behind the teacher, and the clone closes most of the gap
     assert done.teacher_rms < 0.5 * base, (done, base)
     assert done.clone_rms < done.teacher_rms + 0.5 * (base - done.teacher_rms), (done, base)
@@ -183,9 +184,9 @@ def test_the_shipped_teacher_config_builds_a_warm_started_sac(tmp_path):
 
 @pytest.mark.slow
 def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_path, capsys):
-    """A tiny run from sac-teacher.yml: the clone's first validation point is far below
-    ASTSMC's, and a run killed after its first checkpoint resumes (without a second warm start)
-    to the uninterrupted run's end bit for bit.
+    """A tiny run from sac-teacher.yml with the anchor: the clone's first validation point is
+    far below ASTSMC's, and a run killed after its first checkpoint resumes (without a second
+    warm start, the anchor read back from its file) to the uninterrupted run's end bit for bit.
     """
     import yaml
     from test_train import assert_same_run, killed_after, sidecars
@@ -197,7 +198,7 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
     tiny = {
         **yaml.safe_load(config.read_text()),
         **{"n_envs": 4, "batch_size": 64, "policy_kwargs": {"net_arch": [64, 64]}, "eval_episodes": 2},
-        **{"teacher_episodes": 4, "bc_epochs": 10, "dagger_rounds": 0, "actor_delay": 240},
+        **{"teacher_episodes": 4, "bc_epochs": 10, "dagger_rounds": 0, "actor_delay": 240, "bc_weight": 1.0},
         **{"learning_starts": 0, "eval_freq": 240, "checkpoint_freq": 240},
     }
     cfg = tmp_path / "c.yml"
@@ -217,3 +218,53 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
     assert "resuming from model_240_steps" in err and "warm start" not in err
     assert sidecars(b / "checkpoints")[-1] == 720
     assert_same_run(a, b)
+
+
+def test_the_anchor_pulls_the_actor_to_the_labels_after_the_delay_only():
+    model = _model()
+    model.learning_starts = 0
+    rng = np.random.default_rng(0)
+    x = rng.normal(0, 1, (512, model.observation_space.shape[0])).astype(np.float32)
+    y = np.tile(np.float32([0.5, -0.5]), (512, 1))
+    model.set_anchor(x, y, weight=100.0)
+    model.actor_delay = 10**9
+    error = lambda: float(np.mean((model.predict(x, deterministic=True)[0] - y) ** 2))  # noqa: E731
+    model.learn(120)
+    held = error()
+    model.actor_delay = 0
+    model.learn(600, reset_num_timesteps=False)
+    assert error() < 0.2 * held, (held, error())
+
+
+def _anchor_file(tmp_path, **arrays):
+    path = tmp_path / f"anchor_{len(list(tmp_path.iterdir()))}.npz"
+    with open(path, "wb") as f:
+        np.savez(f, **arrays)
+    return path
+
+
+def test_a_bad_anchor_file_is_a_one_line_error_and_runs_nothing(tmp_path):
+    from astsmc_train.checkpoints import read_anchor
+
+    good = {"obs": np.zeros((4, 16), np.float32), "labels": np.zeros((4, 2), np.float32)}
+    obs, labels = read_anchor(_anchor_file(tmp_path, **good), 16)
+    assert obs.shape == (4, 16) and labels.shape == (4, 2)
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"PK\x03\x04 not a zip")
+    one = tmp_path / "one.npz"
+    np.save(one.with_suffix(".npy"), np.zeros(3))
+    one.with_suffix(".npy").rename(one)
+    cases = [
+        (tmp_path / "missing.npz", "missing"),
+        (junk, "not a numpy .npz file"),
+        (one, "got one array"),
+        (_anchor_file(tmp_path, obs=good["obs"]), r"expected the arrays obs and labels, got \['obs'\]"),
+        (_anchor_file(tmp_path, obs=np.zeros((4, 16)), labels=good["labels"]), "obs: expected float32"),
+        (_anchor_file(tmp_path, obs=np.zeros((4, 14), np.float32), labels=good["labels"]), r"expected obs \(m, 16\)"),
+        (_anchor_file(tmp_path, obs=np.full((4, 16), np.nan, np.float32), labels=good["labels"]), "NaN or inf"),
+        (_anchor_file(tmp_path, obs=np.array([{"x": 1}] * 4, dtype=object), labels=good["labels"]), "obs"),
+    ]
+    for path, match in cases:
+        with pytest.raises(ValueError, match=match) as e:
+            read_anchor(path, 16)
+        assert "\n" not in str(e.value) and "anchor file" in str(e.value)

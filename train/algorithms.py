@@ -29,6 +29,7 @@ __all__ = [
     "ResidualPPO",
     "ResidualSAC",
     "ResidualTD3",
+    "TeacherAnchorMixin",
     "set_initial_mean",
     "zero_last_layer",
 ]
@@ -137,7 +138,42 @@ class ActorDelayMixin:
                 p.requires_grad_(True)
 
 
-class ResidualSAC(RolloutStartMixin, ActorDelayMixin, DoNoHarmMixin, SAC):
+class TeacherAnchorMixin:
+    """After each of SAC's training rounds, ``gradient_steps`` steps of the actor's optimiser on
+    ``bc_weight`` times the squared error of its deterministic action to the teacher's labels
+    (``set_anchor``; minibatches drawn from a generator seeded by the seed and the step count,
+    so that a resumed run draws the same ones), once the actor delay is over: the clone stays
+    near its teacher while SAC improves on it.
+    """
+
+    bc_weight: float = 0.0
+    _anchor: Any = None
+
+    def set_anchor(self, obs: np.ndarray, labels: np.ndarray, weight: float) -> None:
+        """The teacher's labelled samples (per-joint with a per-joint agent) and the weight."""
+        self._anchor = (th.as_tensor(obs, dtype=th.float32), th.as_tensor(labels, dtype=th.float32))
+        self.bc_weight = float(weight)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_anchor"]  # type: ignore[misc]
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """SB3's gradient steps, then as many on the anchor (class docstring)."""
+        super().train(gradient_steps, batch_size)  # type: ignore[misc]
+        if self._anchor is None or self.bc_weight <= 0 or self.num_timesteps < getattr(self, "actor_delay", 0):  # type: ignore[attr-defined]
+            return
+        x, y = self._anchor
+        rng = np.random.default_rng([int(getattr(self, "seed", None) or 0), int(self.num_timesteps)])  # type: ignore[attr-defined]
+        actor = self.actor  # type: ignore[attr-defined]
+        for _ in range(gradient_steps):
+            idx = th.as_tensor(rng.integers(0, len(x), batch_size))
+            loss = self.bc_weight * th.mean((actor(x[idx], deterministic=True) - y[idx]) ** 2)
+            actor.optimizer.zero_grad()
+            loss.backward()
+            actor.optimizer.step()
+
+
+class ResidualSAC(RolloutStartMixin, TeacherAnchorMixin, ActorDelayMixin, DoNoHarmMixin, SAC):
     """SAC with small warm-up actions, and the actor held after a warm start."""
 
 

@@ -682,7 +682,52 @@ def rewind(out: Path, ckpt: Checkpoint, state: dict[str, Any]) -> None:
 #: what a run folder holds, as astsmc-train writes it: these are folders when present ...
 RUN_FOLDERS = ("checkpoints", "checkpoints/discarded", "tb")
 #: ... and these regular files (a symlink to one is one)
-RUN_FILES = ("config.yml", "args.yml", "command.txt", "validation.json", "best_model.zip", "final_model.zip")
+RUN_FILES = (
+    "config.yml",
+    "args.yml",
+    "command.txt",
+    "validation.json",
+    "best_model.zip",
+    "final_model.zip",
+    "warm_start.json",
+    "warm_start_data.npz",
+)
+
+
+MAX_ANCHOR_SAMPLES = 100_000_000  #: samples of a teacher anchor's file (a warm start labels far fewer)
+
+
+def read_anchor(path: Path, obs_size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The teacher anchor's samples (``astsmc_train.cli.WARM_DATA``: ``obs`` (m, ``obs_size``)
+    and ``labels`` (m, actions), float32, finite), read as data only (``allow_pickle=False``).
+
+    Raises:
+        ValueError: one line naming the file and what is wrong: missing, not an .npz, an entry
+            missing, of another dtype or shape, or not finite.
+    """
+    where = f"teacher anchor file {str(path)!r}"
+    if not path.is_file():
+        raise ValueError(f"{where}: missing (written by the warm start; the run needs it with bc_weight > 0)")
+    try:
+        npz = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(f"{where}: not a numpy .npz file ({_one_line(e)})") from None
+    if not isinstance(npz, np.lib.npyio.NpzFile):
+        raise ValueError(f"{where}: expected a numpy .npz file of the arrays obs and labels, got one array")
+    with npz:
+        if sorted(npz.files) != ["labels", "obs"]:
+            raise ValueError(f"{where}: expected the arrays obs and labels, got {sorted(npz.files)}")
+        obs = _array(npz, "obs", np.float32, None, where)
+        labels = _array(npz, "labels", np.float32, None, where)
+    if obs.ndim != 2 or obs.shape[1] != obs_size or labels.ndim != 2 or len(labels) != len(obs):
+        raise ValueError(
+            f"{where}: expected obs (m, {obs_size}) and labels (m, actions), got {obs.shape} and {labels.shape}"
+        )
+    if not 0 < len(obs) <= MAX_ANCHOR_SAMPLES:
+        raise ValueError(f"{where}: expected 1 to {MAX_ANCHOR_SAMPLES} samples, got {len(obs)}")
+    _finite(obs, "obs", where)
+    _finite(labels, "labels", where)
+    return obs, labels
 
 
 def check_run_folder(out: Path) -> None:

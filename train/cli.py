@@ -204,6 +204,8 @@ class Built:
     checkpoint_freq: int
     #: the teacher's warm start of a fresh model (:mod:`astsmc_train.teacher`), or None
     warm_start: Callable[[Any], Any] | None = None
+    #: the teacher anchor's weight (``bc_weight``; 0: none)
+    anchor_weight: float = 0.0
 
 
 def _positive(params: dict[str, Any], key: str) -> int:
@@ -353,6 +355,7 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         eval_freq,
         checkpoint_freq,
         warm,
+        float(params.get("bc_weight", 0.0)),
     )
 
 
@@ -453,14 +456,20 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
     asked = max(0, built.total - start)
     t0 = time.perf_counter()
     if built.warm_start is not None and not resumed:
-        done = built.warm_start(model)
+        done, data = built.warm_start(model)
         write_atomic(out / "warm_start.json", json.dumps(done._asdict(), indent=1) + "\n")
+        if built.anchor_weight > 0:  # the anchor's samples, for this run and for its resume
+            write_with(out / WARM_DATA, lambda tmp: _save_arrays(tmp, obs=data[0], labels=data[1]))
         print(
             f"warm start: {done.samples} samples of the teacher cloned in {done.seconds:.0f} s (fit MSE "
             f"{done.mse:.4f}); on held-out training episodes the teacher scores {done.teacher_rms:.3f} deg, "
             f"the clone {done.clone_rms:.3f} deg",
             file=sys.stderr,
         )
+    if built.anchor_weight > 0:
+        from astsmc_train.checkpoints import read_anchor
+
+        model.set_anchor(*read_anchor(out / WARM_DATA, model.observation_space.shape[0]), built.anchor_weight)
     model.learn(
         asked,
         callback=callbacks,
@@ -480,6 +489,17 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
         f"trained {ran} agent steps{note} ({periods / 1e6:.1f} M env-steps) in {wall:.0f} s: "
         f"{periods / max(wall, 1e-9):.0f} env-steps/s; run in {out}"
     )
+
+
+WARM_DATA = "warm_start_data.npz"  #: the teacher anchor's samples in a run's folder
+
+
+def _save_arrays(path: str, **arrays: Any) -> None:
+    """Write the .npz of ``arrays`` at ``path`` exactly (``np.savez`` adds .npz to a bare name)."""
+    import numpy as np
+
+    with open(path, "wb") as f:
+        np.savez(f, **arrays)
 
 
 def check_out_folder(out: Path, resume: bool) -> None:

@@ -20,8 +20,9 @@ Keys are of three kinds:
   teacher's warm start (:mod:`astsmc_train.teacher`, SAC only): ``teacher`` (a built-in
   policy's name, e.g. ``pid-tuned``; its per-suite gains are those of ``eval_suite``'s test
   twin), ``teacher_episodes`` (training episodes per round, default 32), ``bc_epochs``
-  (passes of the fit, default 20), ``dagger_rounds`` (default 1) and ``actor_delay`` (agent
-  steps during which the actor is held while the critic learns, default 0).
+  (passes of the fit, default 20), ``dagger_rounds`` (default 1), ``actor_delay`` (agent
+  steps during which the actor is held while the critic learns, default 0) and ``bc_weight``
+  (the teacher anchor's weight, default 0: none; :class:`~astsmc_train.algorithms.TeacherAnchorMixin`).
 
 Limits (every integer that sizes an allocation or a loop has one, checked before the run's
 folder is created; the error names the key, the limit and the value):
@@ -41,7 +42,7 @@ folder is created; the error names the key, the limit and the value):
   to 1e6, ``stats_window_size`` <= 10 000 episodes;
 * ``policy_kwargs``: layers of at most 4096 units, ``n_critics`` <= 10;
 * ``teacher_episodes`` <= 1024, ``bc_epochs`` <= 1000, ``dagger_rounds`` <= 10,
-  ``actor_delay`` <= 1e9 agent steps.
+  ``actor_delay`` <= 1e9 agent steps, ``bc_weight`` <= 1e6.
 """
 
 from __future__ import annotations
@@ -97,9 +98,10 @@ PROJECT_KEYS = (
     "bc_epochs",
     "dagger_rounds",
     "actor_delay",
+    "bc_weight",
 )
 #: the warm start's keys: they mean something only with a teacher
-TEACHER_KEYS = ("teacher_episodes", "bc_epochs", "dagger_rounds", "actor_delay")
+TEACHER_KEYS = ("teacher_episodes", "bc_epochs", "dagger_rounds", "actor_delay", "bc_weight")
 #: this project's keys rl-baselines3-zoo does not know (it handles env_kwargs and the action noise)
 PROJECT_ONLY_KEYS = tuple(k for k in PROJECT_KEYS if k not in ("env_kwargs", "noise_type", "noise_std"))
 #: keys the command line sets, refused in a config file with the flag that sets them
@@ -169,6 +171,7 @@ class TrainConfig(StrictModel):
     bc_epochs: Annotated[int, Field(ge=1, le=1000)] = 20
     dagger_rounds: Annotated[int, Field(ge=0, le=10)] = 1
     actor_delay: Annotated[int, Field(ge=0, le=MAX_BUDGET)] = 0
+    bc_weight: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
     # stable-baselines3's (SAC, TD3, PPO)
     learning_rate: Schedule | None = None
     buffer_size: Annotated[int, Field(ge=1, le=MAX_BUFFER_SIZE)] | None = None

@@ -245,9 +245,11 @@ def warm_start(
     teacher_adaptation: float = 0.0,
     suite: str | None = None,
     initial_std: float | None = None,
-) -> WarmStart:
+) -> tuple[WarmStart, tuple[np.ndarray, np.ndarray]]:
     """Clone the teacher into ``model``'s actor (module docstring); member ``member``'s
-    episodes are its own (:data:`TEACHER_SEEDS`).
+    episodes are its own (:data:`TEACHER_SEEDS`). Returns the summary and the labelled
+    samples the last fit saw, (observations, actions) as float32 arrays, per joint with
+    ``per_joint`` (an anchor's data: :class:`~astsmc_train.algorithms.TeacherAnchorMixin`).
     """
     from astsmc_gym.per_joint import JointSharedAgent
 
@@ -287,5 +289,5 @@ def warm_start(
         with th.no_grad():
             model.actor.log_std.weight.zero_()
             model.actor.log_std.bias.fill_(float(np.log(initial_std)))
-    samples = sum(len(o) for o in obs) * (N_JOINTS if per_joint else 1)
-    return WarmStart(teacher_rms, clone_rms, rounds, mse, samples, time.perf_counter() - t0)
+    data = (np.asarray(x, dtype=np.float32), np.asarray(y, dtype=np.float32))
+    return WarmStart(teacher_rms, clone_rms, rounds, mse, len(x), time.perf_counter() - t0), data
