@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 
 import gymnasium as gym
@@ -160,6 +161,8 @@ def test_a_warm_started_model_acts_with_its_own_policy_during_learning_starts():
         ({"teacher": "pid-tuned", "dagger_rounds": 11}, "sac", "dagger_rounds"),
         ({"teacher": "pid-tuned", "env_kwargs": {"base": False}}, "sac", "teacher: needs a residual on the ASTSMC"),
         ({"teacher": "pid-tuned", "env_kwargs": {"residual_power": 2.0}}, "sac", "residual_power=2.0"),
+        ({"teacher": "pid-tuned", "bc_smoothing": 11.0}, "sac", "bc_smoothing"),
+        ({"teacher": "pid-tuned", "bc_weight": -1.0}, "sac", "bc_weight"),
     ],
 )
 def test_bad_teacher_settings_are_one_line_errors(extra, algo, match):
@@ -268,3 +271,59 @@ def test_a_bad_anchor_file_is_a_one_line_error_and_runs_nothing(tmp_path):
         with pytest.raises(ValueError, match=match) as e:
             read_anchor(path, 16)
         assert "\n" not in str(e.value) and "anchor file" in str(e.value)
+
+
+def test_the_smoothness_term_makes_the_clone_less_sensitive_to_noise_in_its_input():
+    rng = np.random.default_rng(0)
+    x = rng.normal(0, 1, (1024, 16)).astype(np.float32)
+    y = np.tanh(np.stack([np.sin(5 * x[:, 0]), 0.5 * np.cos(5 * x[:, 1])], axis=1)).astype(np.float32)  # steep labels
+    eps = rng.normal(0, 0.2, x.shape).astype(np.float32)
+
+    def sensitivity(smoothing: float) -> float:
+        model = _model()
+        fit_actor(model, x, y, epochs=400, seed=0, smoothing=smoothing)
+        a = model.predict(x, deterministic=True)[0]
+        return float(np.mean((model.predict(x + eps, deterministic=True)[0] - a) ** 2))
+
+    plain, smooth = sensitivity(0.0), sensitivity(0.5)
+    assert smooth < 0.5 * plain, (plain, smooth)
+
+
+def test_the_clone_tool_prints_the_warm_starts_summary(tmp_path, capsys):
+    from astsmc_train.clone import main
+
+    config = Path(__file__).parents[1] / "train" / "hyperparams" / "sac-teacher.yml"
+    save = tmp_path / "clone.zip"
+    argv = ["--config", str(config), "--episodes", "2", "--epochs", "1", "--rounds", "0", "--save", str(save)]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["samples"] == 2 * 2000 * 3 and summary["rounds_rms"] == [] and save.is_file()
+    assert summary["teacher_rms"] > 0 and summary["clone_rms"] > 0
+    assert summary["teacher_tv"] > 0 and summary["clone_tv"] > 0
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["--smoothing", "nan"], "--smoothing: expected a number from 0 to 10, got 'nan'"),
+        (["--rounds", "11"], "--rounds"),
+        (["--episodes", "0"], "--episodes: expected a positive integer"),
+    ],
+)
+def test_the_clone_tool_refuses_bad_flags_in_one_line(argv, match, capsys):
+    from astsmc_train.clone import main
+
+    config = Path(__file__).parents[1] / "train" / "hyperparams" / "sac-teacher.yml"
+    assert main(["--config", str(config), *argv]) == 2
+    err = capsys.readouterr().err
+    assert re.search(match, err) and err.count("\n") == 1, err
+
+
+def test_the_clone_tool_refuses_a_config_without_a_teacher(tmp_path, capsys):
+    from astsmc_train.clone import main
+
+    plain = tmp_path / "plain.yml"
+    plain.write_text("n_timesteps: 1000\n")
+    assert main(["--config", str(plain)]) != 0
+    err = capsys.readouterr().err
+    assert "names no teacher" in err and err.count("\n") == 1, err

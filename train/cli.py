@@ -341,6 +341,7 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
                 teacher_adaptation=float(params.get("initial_adaptation") or 0.0),
                 suite=twin,
                 initial_std=initial_std,
+                smoothing=float(params.get("bc_smoothing", 0.0)),
             )
 
     return Built(

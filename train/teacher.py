@@ -161,12 +161,13 @@ def _policy_kwargs(settings: ResidualSettings) -> dict[str, Any]:
 
 class TeacherLabels(NamedTuple):
     """What a teacher rollout recorded: ``obs`` (m, 33 or 39) at each decision and the
-    teacher's action ``labels`` (m, 3 or 6); and the rollout's mean RMS [deg].
+    teacher's action ``labels`` (m, 3 or 6); and the rollout's mean RMS [deg] and TV(u) [V/s].
     """
 
     obs: np.ndarray
     labels: np.ndarray
     rms: float
+    tv: float
 
 
 def teacher_rollout(
@@ -192,13 +193,21 @@ def teacher_rollout(
     policy = TeacherResidualPolicy(make_policy(teacher, DT, suite), settings, teacher_adaptation, agent)
     r = rollout(policy, scenario, list(seeds), dt=DT)  # the training env's actuator and sensing
     rec = policy.labeller
-    return TeacherLabels(np.concatenate(rec.obs), np.concatenate(rec.labels), float(metrics.rms_score(r.error).mean()))
+    rms, tv = float(metrics.rms_score(r.error).mean()), float(metrics.tv_rate(r.u, r.dt).mean())
+    return TeacherLabels(np.concatenate(rec.obs), np.concatenate(rec.labels), rms, tv)
 
 
-def fit_actor(model: Any, obs: np.ndarray, target: np.ndarray, epochs: int, seed: int, lr: float = 1e-3) -> float:
+def fit_actor(
+    model: Any, obs: np.ndarray, target: np.ndarray, epochs: int, seed: int, lr: float = 1e-3, smoothing: float = 0.0
+) -> float:
     """Fit the SAC actor's deterministic action to ``target`` (m, actions) from ``obs``
     (m, entries) by least squares (Adam, ``epochs`` passes over the data in a seeded order,
     minibatches of :data:`BATCH`); returns the final mean squared error over all samples.
+
+    ``smoothing`` sigma > 0 adds the spatial smoothness term of CAPS (Mysore et al., 2021),
+    mean |pi(o + eps) - pi(o)|^2 with eps ~ N(0, sigma^2) on every (scaled) entry: a clone
+    that turns the measurement noise in its input into a chattering command fits its labels
+    no better for it.
     """
     actor = model.actor
     params = [p for name, p in actor.named_parameters() if not name.startswith("log_std")]
@@ -210,7 +219,11 @@ def fit_actor(model: Any, obs: np.ndarray, target: np.ndarray, epochs: int, seed
         order = th.as_tensor(rng.permutation(len(x)))
         for start in range(0, len(x), BATCH):
             idx = order[start : start + BATCH]
-            loss = th.mean((actor(x[idx], deterministic=True) - y[idx]) ** 2)
+            a = actor(x[idx], deterministic=True)
+            loss = th.mean((a - y[idx]) ** 2)
+            if smoothing > 0:
+                eps = th.as_tensor(rng.normal(0.0, smoothing, (len(idx), x.shape[1])), dtype=th.float32)
+                loss = loss + th.mean((actor(x[idx] + eps, deterministic=True) - a) ** 2)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -219,13 +232,15 @@ def fit_actor(model: Any, obs: np.ndarray, target: np.ndarray, epochs: int, seed
 
 
 class WarmStart(NamedTuple):
-    """One :func:`warm_start`: the teacher's and the clone's RMS [deg] on the same held-out
-    training episodes, the clone's RMS [deg] on each DAgger round's episodes, the fit's final
-    mean squared error, the labelled samples and the wall time [s].
+    """One :func:`warm_start`: the teacher's and the clone's RMS [deg] and TV(u) [V/s] on the
+    same held-out training episodes, the clone's RMS [deg] on each DAgger round's episodes, the
+    fit's final mean squared error, the labelled samples and the wall time [s].
     """
 
     teacher_rms: float
     clone_rms: float
+    teacher_tv: float
+    clone_tv: float
     rounds_rms: list[float]
     mse: float
     samples: int
@@ -245,6 +260,7 @@ def warm_start(
     teacher_adaptation: float = 0.0,
     suite: str | None = None,
     initial_std: float | None = None,
+    smoothing: float = 0.0,
 ) -> tuple[WarmStart, tuple[np.ndarray, np.ndarray]]:
     """Clone the teacher into ``model``'s actor (module docstring); member ``member``'s
     episodes are its own (:data:`TEACHER_SEEDS`). Returns the summary and the labelled
@@ -276,18 +292,19 @@ def warm_start(
         x, y = np.concatenate(obs), np.concatenate(labels)
         if per_joint:
             x, y = split_joints(x), y.reshape(-1, channels, N_JOINTS).transpose(0, 2, 1).reshape(-1, channels)
-        mse = fit_actor(model, x, y, epochs, seed=member + k)
+        mse = fit_actor(model, x, y, epochs, seed=member + k, smoothing=smoothing)
         if k < dagger_rounds:  # the clone's own states, labelled by the teacher
             run = teacher_rollout(teacher, settings, scenario, block(k + 1), agent=agent, **common)
             rounds.append(run.rms)
             obs.append(run.obs)
             labels.append(run.labels)
     held = block(dagger_rounds + 1)  # episodes no fit saw: the teacher and the clone on the same ones
-    teacher_rms = teacher_rollout(teacher, settings, scenario, held, **common).rms
-    clone_rms = teacher_rollout(teacher, settings, scenario, held, agent=agent, **common).rms
+    alone = teacher_rollout(teacher, settings, scenario, held, **common)
+    clone = teacher_rollout(teacher, settings, scenario, held, agent=agent, **common)
     if initial_std is not None:
         with th.no_grad():
             model.actor.log_std.weight.zero_()
             model.actor.log_std.bias.fill_(float(np.log(initial_std)))
     data = (np.asarray(x, dtype=np.float32), np.asarray(y, dtype=np.float32))
-    return WarmStart(teacher_rms, clone_rms, rounds, mse, len(x), time.perf_counter() - t0), data
+    summary = WarmStart(alone.rms, clone.rms, alone.tv, clone.tv, rounds, mse, len(x), time.perf_counter() - t0)
+    return summary, data
