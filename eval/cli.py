@@ -15,11 +15,12 @@ arguments and wrapped by :func:`run`; :class:`Parser` is argparse with the one-l
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
-__all__ = ["EXIT_INPUT", "EXIT_INTERRUPTED", "Parser", "bounded_int", "fail", "positive_int", "run"]
+__all__ = ["EXIT_INPUT", "EXIT_INTERRUPTED", "Parser", "bounded_float", "bounded_int", "fail", "positive_int", "run"]
 
 EXIT_INPUT = 2  #: bad input
 EXIT_INTERRUPTED = 130  #: Ctrl-C, as a shell reports SIGINT
@@ -59,6 +60,25 @@ def bounded_int(lo: int, hi: int) -> Callable[[str], int]:
         return value
 
     parse.__name__ = f"int_from_{lo}_to_{hi}"
+    return parse
+
+
+def bounded_float(lo: float, hi: float = math.inf) -> Callable[[str], float]:
+    """An argparse ``type``: a finite number from ``lo`` to ``hi`` (``hi`` infinite: at least
+    ``lo``), in the unit the flag names.
+    """
+    expected = f"a finite number >= {lo:g}" if math.isinf(hi) else f"a number from {lo:g} to {hi:g}"
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return value
+
+    parse.__name__ = f"number_from_{lo:g}_to_{hi:g}"
     return parse
 
 

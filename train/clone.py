@@ -16,27 +16,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import tempfile
 from pathlib import Path
 from typing import Any
 
-from astsmc_eval.cli import Parser, bounded_int, positive_int, run
+from astsmc_eval.cli import Parser, bounded_float, bounded_int, positive_int, run
 
 __all__ = ["main"]
 
 PROG = "python -m astsmc_train.clone"
-
-
-def _smoothing(text: str) -> float:
-    """An argparse ``type``: sigma from 0 to 10 (the scaled observation's units)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (math.isfinite(value) and 0 <= value <= 10):
-        raise argparse.ArgumentTypeError(f"expected a number from 0 to 10, got {text!r}")
-    return value
 
 
 def parser() -> Parser:
@@ -47,7 +35,7 @@ def parser() -> Parser:
     p.add_argument("--episodes", type=positive_int, help="teacher_episodes: episodes a round")
     p.add_argument("--epochs", type=positive_int, help="bc_epochs: passes of each fit")
     p.add_argument("--rounds", type=bounded_int(0, 10), help="dagger_rounds")
-    p.add_argument("--smoothing", type=_smoothing, help="bc_smoothing: sigma of the smoothness term")
+    p.add_argument("--smoothing", type=bounded_float(0.0, 10.0), help="bc_smoothing: sigma of the smoothness term")
     p.add_argument("--save", help="write the cloned model to this .zip")
     return p
 

@@ -29,15 +29,13 @@ Run: ``astsmc-analysis residual-probe [--suite randomized-validation] [--episode
 
 from __future__ import annotations
 
-import argparse
-import math
 from typing import Any
 
 import numpy as np
 
 from astsmc_baselines.residual import astsmc_base
 from astsmc_baselines.smc import ASTSMC, KAPPA_RAD
-from astsmc_eval.cli import Parser, positive_int, run
+from astsmc_eval.cli import Parser, bounded_float, positive_int, run
 from astsmc_eval.policies import make_policy
 from astsmc_eval.tune import load_suites
 from astsmc_gym import metrics
@@ -99,15 +97,7 @@ class OracleResidual(BatchedPolicy):
 PROG = "astsmc-analysis residual-probe"
 
 
-def _non_negative(text: str) -> float:
-    """An argparse ``type``: a finite number >= 0 (volts, degrees or seconds)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return value
+_non_negative = bounded_float(0.0)  #: volts, degrees or seconds
 
 
 def parser() -> Parser:
@@ -127,19 +117,11 @@ def parser() -> Parser:
     p.add_argument("--target", default="pid-conservative", help="the oracle's target controller (a policy name)")
     p.add_argument(
         "--adaptation-range",
-        type=_at_least_one,
+        type=bounded_float(1.0),
         default=1e4,
         help="R of the residual env's adaptation channel: rows with kappa = 2 / R, its b = -1 (default 1e4)",
     )
     return p
-
-
-def _at_least_one(text: str) -> float:
-    """An argparse ``type``: a finite number >= 1 (the adaptation channel's R)."""
-    value = _non_negative(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 1, got {text!r}")
-    return value
 
 
 def body(args: Any) -> int:
