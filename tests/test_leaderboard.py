@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -71,14 +72,47 @@ def table_rows(md: str) -> list[str]:
     return [line for line in md.splitlines() if line.startswith("## ") or line.startswith("| ")]
 
 
+NUMBER = re.compile(r"-?\d+\.\d+")
+
+
+def assert_same_to_the_last_digit(fresh: list[str], committed: list[str]) -> None:
+    """The same lines, letter for letter outside the printed decimals, and each decimal within
+    one unit of its last digit: a CPU with other vector units rounds a float operation of the
+    plant or the policies differently, and over 10 000 periods such an episode can move a
+    printed digit (on an AVX-512 machine `sac-pure`'s `realistic-test` row moved by 0.001 deg).
+    """
+    assert len(fresh) == len(committed)
+    for a, b in zip(fresh, committed, strict=True):
+        assert NUMBER.sub("#", a) == NUMBER.sub("#", b), (a, b)
+        for x, y in zip(NUMBER.findall(a), NUMBER.findall(b), strict=True):
+            places = len(y.split(".")[1])
+            assert len(x.split(".")[1]) == places and abs(float(x) - float(y)) <= 1.0001 * 10**-places, (a, b)
+
+
+def test_the_boards_comparison_allows_one_unit_in_the_last_digit_and_nothing_else():
+    row = "| 8 | sac-pure | 2.260 ± 0.185 | 2.017 | 25.51 | -0.259 ± 0.392 (32/100) |"
+    assert_same_to_the_last_digit([row.replace("2.017", "2.016")], [row])
+    assert_same_to_the_last_digit([row.replace("25.51", "25.52")], [row])
+    for changed in (
+        row.replace("2.017", "2.019"),
+        row.replace("25.51", "25.5"),
+        row.replace("sac-pure", "sac-pur"),
+        row.replace("(32/100)", "(33/100)"),
+    ):
+        with pytest.raises(AssertionError):
+            assert_same_to_the_last_digit([changed], [row])
+    with pytest.raises(AssertionError):
+        assert_same_to_the_last_digit([row, row], [row])
+
+
 @pytest.mark.slow
-def test_committed_leaderboard_and_readme_headline_are_reproduced_exactly_from_their_seeds():
+def test_committed_leaderboard_and_readme_headline_are_reproduced_from_their_seeds():
     committed = (ROOT / "LEADERBOARD.md").read_text()
     rows = leaderboard.run(leaderboard.default_policies(), list(SUITES), show_progress=False)
     fresh = leaderboard.to_markdown(rows, "")
-    assert table_rows(fresh) == table_rows(committed)
+    assert_same_to_the_last_digit(table_rows(fresh), table_rows(committed))
     readme = read_block(ROOT / "README.md", leaderboard.HEADLINE_START, leaderboard.HEADLINE_END)
-    assert readme == leaderboard.headline_block(rows)
+    assert_same_to_the_last_digit(leaderboard.headline_block(rows).splitlines(), readme.splitlines())
     # the oracle is the floor estimate: within its suite's budget, and no row within budget below
     # it by more than the noise of the paired comparison
     for suite in SUITES:
