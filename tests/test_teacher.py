@@ -102,7 +102,9 @@ def test_the_warm_started_clone_tracks_like_its_teacher_not_like_astsmc():
         teacher_adaptation=-0.5, suite="realistic-test", initial_std=0.1,
     )  # fmt: skip
     held = list(range(800_016, 800_024))  # the block after the first rollout's and the round's: no fit saw it
-    base = float(metrics.rms_score(rollout(ASTSMC(), "realistic", held).error).mean())
+    astsmc = rollout(ASTSMC(), "realistic", held)
+    base = float(metrics.rms_score(astsmc.error).mean())
+    assert done.base_rms == base and done.base_tv == float(metrics.tv_rate(astsmc.u, astsmc.dt).mean())
     assert done.samples == 2 * 8 * 2000 * 3 == len(x) == len(y) and len(done.rounds_rms) == 1
     assert x.shape[1] == 16 and y.shape[1] == 2 and x.dtype == y.dtype == np.float32
     # on the same episodes ASTSMC is far behind the teacher, and the clone closes most of the gap
@@ -327,3 +329,27 @@ def test_the_clone_tool_refuses_a_config_without_a_teacher(tmp_path, capsys):
     assert main(["--config", str(plain)]) != 0
     err = capsys.readouterr().err
     assert "names no teacher" in err and err.count("\n") == 1, err
+
+
+def test_the_next_observation_is_the_same_episodes_at_its_next_decision():
+    rec = teacher_rollout("pid-tuned", SETTINGS, "realistic", [100, 101, 102], teacher_adaptation=-0.5)
+    n = 3
+    np.testing.assert_array_equal(rec.next_obs[:-n], rec.obs[n:])
+    np.testing.assert_array_equal(rec.next_obs[-n:], rec.obs[-n:])  # an episode's last decision: its own
+    assert len(rec.obs) == n * 2000
+
+
+def test_the_temporal_term_makes_consecutive_actions_of_the_clone_closer():
+    rng = np.random.default_rng(1)
+    x = rng.normal(0, 1, (1024, 16)).astype(np.float32)
+    x_next = (x + rng.normal(0, 0.1, x.shape)).astype(np.float32)
+    y = np.tanh(rng.normal(0, 1, (1024, 2))).astype(np.float32)  # labels unrelated to the small step o -> o'
+
+    def step(temporal: float) -> float:
+        model = _model()
+        fit_actor(model, x, y, epochs=200, seed=0, next_obs=x_next, temporal=temporal)
+        return float(
+            np.mean((model.predict(x_next, deterministic=True)[0] - model.predict(x, deterministic=True)[0]) ** 2)
+        )
+
+    assert step(10.0) < 0.5 * step(0.0)

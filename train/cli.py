@@ -342,6 +342,7 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
                 suite=twin,
                 initial_std=initial_std,
                 smoothing=float(params.get("bc_smoothing", 0.0)),
+                temporal=float(params.get("bc_temporal", 0.0)),
             )
 
     return Built(

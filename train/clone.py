@@ -2,11 +2,11 @@
 the actor clones its teacher before any training run.
 
     python -m astsmc_train.clone --config train/hyperparams/sac-teacher.yml [--seed 0]
-        [--episodes 16] [--epochs 20] [--rounds 2] [--smoothing 0.05] [--save clone.zip]
+        [--episodes 16] [--epochs 20] [--rounds 2] [--smoothing 0.05] [--temporal 1] [--save clone.zip]
 
 It builds the run's env and model exactly as ``astsmc-train --algo sac --config FILE --seed S``
-does (the flags replace the config's ``teacher_episodes``, ``bc_epochs``, ``dagger_rounds`` and
-``bc_smoothing``), runs :func:`astsmc_train.teacher.warm_start` and prints its summary: the
+does (the flags replace the config's ``teacher_episodes``, ``bc_epochs``, ``dagger_rounds``,
+``bc_smoothing`` and ``bc_temporal``), runs :func:`astsmc_train.teacher.warm_start` and prints its summary: the
 teacher's and the clone's RMS [deg] and TV(u) [V/s] on the same held-out training episodes,
 the clone's RMS on each DAgger round's episodes, the fit's error, the samples and the wall
 time [s]. ``--save`` keeps the cloned model (an SB3 zip, as ``astsmc-train`` saves one).
@@ -36,6 +36,7 @@ def parser() -> Parser:
     p.add_argument("--epochs", type=positive_int, help="bc_epochs: passes of each fit")
     p.add_argument("--rounds", type=bounded_int(0, 10), help="dagger_rounds")
     p.add_argument("--smoothing", type=bounded_float(0.0, 10.0), help="bc_smoothing: sigma of the smoothness term")
+    p.add_argument("--temporal", type=bounded_float(0.0, 1e6), help="bc_temporal: weight of the temporal term")
     p.add_argument("--save", help="write the cloned model to this .zip")
     return p
 
@@ -52,6 +53,8 @@ def body(args: argparse.Namespace) -> int:
             params[key] = getattr(args, flag)
     if args.smoothing is not None:
         params["bc_smoothing"] = args.smoothing
+    if args.temporal is not None:
+        params["bc_temporal"] = args.temporal
     params = check_params(params, "sac", f"config file {args.config!r} with the flags")
     if params.get("teacher") is None:
         raise ValueError(f"--config: {args.config!r} names no teacher (teacher: pid-tuned, say)")

@@ -23,8 +23,8 @@ Keys are of three kinds:
   (passes of the fit, default 20), ``dagger_rounds`` (default 1), ``actor_delay`` (agent
   steps during which the actor is held while the critic learns, default 0) and ``bc_weight``
   (the teacher anchor's weight, default 0: none; :class:`~astsmc_train.algorithms.TeacherAnchorMixin`)
-  and ``bc_smoothing`` (sigma of the fit's smoothness term, default 0: none;
-  :func:`~astsmc_train.teacher.fit_actor`).
+  ``bc_smoothing`` and ``bc_temporal`` (sigma and weight of the fit's spatial and temporal
+  smoothness terms, default 0: none; :func:`~astsmc_train.teacher.fit_actor`).
 
 Limits (every integer that sizes an allocation or a loop has one, checked before the run's
 folder is created; the error names the key, the limit and the value):
@@ -44,7 +44,7 @@ folder is created; the error names the key, the limit and the value):
   to 1e6, ``stats_window_size`` <= 10 000 episodes;
 * ``policy_kwargs``: layers of at most 4096 units, ``n_critics`` <= 10;
 * ``teacher_episodes`` <= 1024, ``bc_epochs`` <= 1000, ``dagger_rounds`` <= 10,
-  ``actor_delay`` <= 1e9 agent steps, ``bc_weight`` <= 1e6, ``bc_smoothing`` <= 10.
+  ``actor_delay`` <= 1e9 agent steps, ``bc_weight`` <= 1e6, ``bc_smoothing`` <= 10, ``bc_temporal`` <= 1e6.
 """
 
 from __future__ import annotations
@@ -102,9 +102,18 @@ PROJECT_KEYS = (
     "actor_delay",
     "bc_weight",
     "bc_smoothing",
+    "bc_temporal",
 )
 #: the warm start's keys: they mean something only with a teacher
-TEACHER_KEYS = ("teacher_episodes", "bc_epochs", "dagger_rounds", "actor_delay", "bc_weight", "bc_smoothing")
+TEACHER_KEYS = (
+    "teacher_episodes",
+    "bc_epochs",
+    "dagger_rounds",
+    "actor_delay",
+    "bc_weight",
+    "bc_smoothing",
+    "bc_temporal",
+)
 #: this project's keys rl-baselines3-zoo does not know (it handles env_kwargs and the action noise)
 PROJECT_ONLY_KEYS = tuple(k for k in PROJECT_KEYS if k not in ("env_kwargs", "noise_type", "noise_std"))
 #: keys the command line sets, refused in a config file with the flag that sets them
@@ -176,6 +185,7 @@ class TrainConfig(StrictModel):
     actor_delay: Annotated[int, Field(ge=0, le=MAX_BUDGET)] = 0
     bc_weight: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
     bc_smoothing: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] = 0.0
+    bc_temporal: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
     # stable-baselines3's (SAC, TD3, PPO)
     learning_rate: Schedule | None = None
     buffer_size: Annotated[int, Field(ge=1, le=MAX_BUFFER_SIZE)] | None = None

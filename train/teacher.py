@@ -84,6 +84,19 @@ class _Labeller:
         return self.agent.predict(feats, deterministic=True)
 
 
+class _ZeroAgent:
+    """The zero action of the arm: the residual env's base, Table 1's ASTSMC, bit for bit."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+
+    def predict(
+        self, feats: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> Any:
+        """Zeros ``(m, size)``."""
+        return np.zeros((len(feats), self.size), dtype=np.float32), None
+
+
 class TeacherResidualPolicy(ResidualAgentPolicy):
     """ASTSMC plus the teacher's residual (module docstring), as a policy of the base env.
 
@@ -160,11 +173,14 @@ def _policy_kwargs(settings: ResidualSettings) -> dict[str, Any]:
 
 
 class TeacherLabels(NamedTuple):
-    """What a teacher rollout recorded: ``obs`` (m, 33 or 39) at each decision and the
-    teacher's action ``labels`` (m, 3 or 6); and the rollout's mean RMS [deg] and TV(u) [V/s].
+    """What a teacher rollout recorded: ``obs`` (m, 33 or 39) at each decision, the same
+    episode's observation at its next decision ``next_obs`` (its own at the episode's last),
+    the teacher's action ``labels`` (m, 3 or 6); and the rollout's mean RMS [deg] and TV(u)
+    [V/s].
     """
 
     obs: np.ndarray
+    next_obs: np.ndarray
     labels: np.ndarray
     rms: float
     tv: float
@@ -194,25 +210,41 @@ def teacher_rollout(
     r = rollout(policy, scenario, list(seeds), dt=DT)  # the training env's actuator and sensing
     rec = policy.labeller
     rms, tv = float(metrics.rms_score(r.error).mean()), float(metrics.tv_rate(r.u, r.dt).mean())
-    return TeacherLabels(np.concatenate(rec.obs), np.concatenate(rec.labels), rms, tv)
+    # every episode decides at the same periods: the rows of call k + 1 are call k's episodes, in order
+    obs = np.stack(rec.obs)  # (decisions, episodes, entries)
+    following = np.concatenate((obs[1:], obs[-1:]))
+    flat = obs.reshape(-1, obs.shape[-1])
+    return TeacherLabels(flat, following.reshape(flat.shape), np.concatenate(rec.labels), rms, tv)
 
 
 def fit_actor(
-    model: Any, obs: np.ndarray, target: np.ndarray, epochs: int, seed: int, lr: float = 1e-3, smoothing: float = 0.0
+    model: Any,
+    obs: np.ndarray,
+    target: np.ndarray,
+    epochs: int,
+    seed: int,
+    lr: float = 1e-3,
+    smoothing: float = 0.0,
+    next_obs: np.ndarray | None = None,
+    temporal: float = 0.0,
 ) -> float:
     """Fit the SAC actor's deterministic action to ``target`` (m, actions) from ``obs``
     (m, entries) by least squares (Adam, ``epochs`` passes over the data in a seeded order,
     minibatches of :data:`BATCH`); returns the final mean squared error over all samples.
 
-    ``smoothing`` sigma > 0 adds the spatial smoothness term of CAPS (Mysore et al., 2021),
-    mean |pi(o + eps) - pi(o)|^2 with eps ~ N(0, sigma^2) on every (scaled) entry: a clone
-    that turns the measurement noise in its input into a chattering command fits its labels
-    no better for it.
+    Two terms of CAPS (Mysore et al., 2021) keep the clone from chattering, where its fit error
+    would change from one decision to the next:
+
+    * ``smoothing`` sigma > 0, the spatial term mean |pi(o + eps) - pi(o)|^2 with
+      eps ~ N(0, sigma^2) on every (scaled) entry;
+    * ``temporal`` w > 0 with ``next_obs`` (m, entries), the same episode's observation at the
+      next decision: w mean |pi(o') - pi(o)|^2.
     """
     actor = model.actor
     params = [p for name, p in actor.named_parameters() if not name.startswith("log_std")]
     opt = th.optim.Adam(params, lr=lr)
     x = th.as_tensor(obs, dtype=th.float32)
+    x_next = None if next_obs is None or temporal <= 0 else th.as_tensor(next_obs, dtype=th.float32)
     y = th.as_tensor(np.clip(target, -TARGET_CLIP, TARGET_CLIP), dtype=th.float32)
     rng = np.random.default_rng(seed)
     for _ in range(epochs):
@@ -224,6 +256,8 @@ def fit_actor(
             if smoothing > 0:
                 eps = th.as_tensor(rng.normal(0.0, smoothing, (len(idx), x.shape[1])), dtype=th.float32)
                 loss = loss + th.mean((actor(x[idx] + eps, deterministic=True) - a) ** 2)
+            if x_next is not None:
+                loss = loss + temporal * th.mean((actor(x_next[idx], deterministic=True) - a) ** 2)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -232,15 +266,18 @@ def fit_actor(
 
 
 class WarmStart(NamedTuple):
-    """One :func:`warm_start`: the teacher's and the clone's RMS [deg] and TV(u) [V/s] on the
-    same held-out training episodes, the clone's RMS [deg] on each DAgger round's episodes, the
-    fit's final mean squared error, the labelled samples and the wall time [s].
+    """One :func:`warm_start`: the teacher's, the clone's and the base's (Table 1's ASTSMC,
+    the zero action) RMS [deg] and TV(u) [V/s] on the same held-out training episodes, the
+    clone's RMS [deg] on each DAgger round's episodes, the fit's final mean squared error, the
+    labelled samples and the wall time [s].
     """
 
     teacher_rms: float
     clone_rms: float
     teacher_tv: float
     clone_tv: float
+    base_rms: float
+    base_tv: float
     rounds_rms: list[float]
     mse: float
     samples: int
@@ -261,6 +298,7 @@ def warm_start(
     suite: str | None = None,
     initial_std: float | None = None,
     smoothing: float = 0.0,
+    temporal: float = 0.0,
 ) -> tuple[WarmStart, tuple[np.ndarray, np.ndarray]]:
     """Clone the teacher into ``model``'s actor (module docstring); member ``member``'s
     episodes are its own (:data:`TEACHER_SEEDS`). Returns the summary and the labelled
@@ -284,27 +322,33 @@ def warm_start(
         return range(start + k * episodes, start + (k + 1) * episodes)
 
     first = teacher_rollout(teacher, settings, scenario, block(0), **common)
-    obs, labels = [first.obs], [first.labels]
+    obs, following, labels = [first.obs], [first.next_obs], [first.labels]
     agent = JointSharedAgent(model, channels) if per_joint else model
     rounds: list[float] = []
     mse = float("nan")
     for k in range(dagger_rounds + 1):
-        x, y = np.concatenate(obs), np.concatenate(labels)
+        x, x_next, y = np.concatenate(obs), np.concatenate(following), np.concatenate(labels)
         if per_joint:
-            x, y = split_joints(x), y.reshape(-1, channels, N_JOINTS).transpose(0, 2, 1).reshape(-1, channels)
-        mse = fit_actor(model, x, y, epochs, seed=member + k, smoothing=smoothing)
+            x, x_next = split_joints(x), split_joints(x_next)
+            y = y.reshape(-1, channels, N_JOINTS).transpose(0, 2, 1).reshape(-1, channels)
+        mse = fit_actor(model, x, y, epochs, seed=member + k, smoothing=smoothing, next_obs=x_next, temporal=temporal)
         if k < dagger_rounds:  # the clone's own states, labelled by the teacher
             run = teacher_rollout(teacher, settings, scenario, block(k + 1), agent=agent, **common)
             rounds.append(run.rms)
             obs.append(run.obs)
+            following.append(run.next_obs)
             labels.append(run.labels)
     held = block(dagger_rounds + 1)  # episodes no fit saw: the teacher and the clone on the same ones
     alone = teacher_rollout(teacher, settings, scenario, held, **common)
     clone = teacher_rollout(teacher, settings, scenario, held, agent=agent, **common)
+    zero = _ZeroAgent(N_JOINTS * channels)
+    base = teacher_rollout(teacher, settings, scenario, held, agent=zero, **common)
     if initial_std is not None:
         with th.no_grad():
             model.actor.log_std.weight.zero_()
             model.actor.log_std.bias.fill_(float(np.log(initial_std)))
     data = (np.asarray(x, dtype=np.float32), np.asarray(y, dtype=np.float32))
-    summary = WarmStart(alone.rms, clone.rms, alone.tv, clone.tv, rounds, mse, len(x), time.perf_counter() - t0)
+    summary = WarmStart(
+        alone.rms, clone.rms, alone.tv, clone.tv, base.rms, base.tv, rounds, mse, len(x), time.perf_counter() - t0
+    )
     return summary, data
