@@ -213,7 +213,7 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
     assert main([*argv, "--out", str(a)]) == 0
     assert "warm start: 24000 samples of the teacher cloned" in capsys.readouterr().err
     done = json.loads((a / "warm_start.json").read_text())
-    curve = json.loads((a / "validation.json").read_text())
+    curve = json.loads((a / "validation.json").read_text())["curve"]
     (suite,) = load_suites(["realistic-validation"], 2)
     base = float(metrics.rms_score(rollout(ASTSMC(), suite.scenario, suite.seeds, **suite.env_settings).error).mean())
     assert curve[0]["rms_deg"] < 0.6 * base, (curve[0], base, done)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import shlex
 import signal
@@ -565,7 +566,10 @@ def test_the_shipped_gains_are_the_best_feasible_trial_of_their_listed_study(pat
 @pytest.mark.parametrize("path", SHIPPED[:3], ids=[p.stem for p in SHIPPED[:3]])
 def test_a_small_budget_replays_the_shipped_studys_first_trials(path, tmp_path, capsys):
     """The shipped study's own command with --trials 4: its trials are the shipped
-    trials.csv's first four, bit for bit (the study is deterministic for its seed and W).
+    trials.csv's first four (the study is deterministic for its seed and W): the same points
+    and flags, and scores equal to 1e-12 of their value. On one machine they are equal bit for
+    bit; numpy's reductions sum in an order that depends on the CPU's vector width, and on an
+    AVX-512 machine two of these scores differed from the shipped ones in their last digit.
     """
     data = json.loads(path.read_text())
     argv = shlex.split(data["command"])[1:]
@@ -575,7 +579,29 @@ def test_a_small_budget_replays_the_shipped_studys_first_trials(path, tmp_path, 
     assert status == 0, err
     with open(path.with_suffix(".trials.csv"), newline="") as f:
         shipped = list(csv.DictReader(f))[:4]
-    assert no_wall(read_trials(tmp_path / "again")) == no_wall(shipped)
+    assert_same_trials(no_wall(read_trials(tmp_path / "again")), no_wall(shipped))
+
+
+def assert_same_trials(fresh: list[dict[str, str]], shipped: list[dict[str, str]]) -> None:
+    """The same rows and columns; a number equal to 1e-12 of its value, anything else exactly."""
+    assert [list(r) for r in fresh] == [list(r) for r in shipped]
+    for a, b in zip(fresh, shipped, strict=True):
+        for key, x in a.items():
+            try:
+                close = math.isclose(float(x), float(b[key]), rel_tol=1e-12, abs_tol=0.0)
+            except ValueError:
+                close = x == b[key]
+            assert close, (a["number"], key, x, b[key])
+
+
+def test_the_trials_comparison_allows_the_last_digits_of_a_score_only():
+    row = {"number": "1", "n_joint1": "4.140491086357939", "rms_deg:ood": "13.46152684769478", "feasible": "true"}
+    assert_same_trials([{**row, "rms_deg:ood": "13.461526847694778"}], [row])
+    for changed in ({"rms_deg:ood": "13.461526848"}, {"feasible": "false"}, {"n_joint1": "4.1404910864"}):
+        with pytest.raises(AssertionError):
+            assert_same_trials([{**row, **changed}], [row])
+    with pytest.raises(AssertionError):
+        assert_same_trials([row, row], [row])
 
 
 OUT_FLAGS = ("--out", "--write-gains")
