@@ -80,6 +80,16 @@ MAX_GRADIENT_STEPS = 1000  #: gradient steps after each rollout (off-policy; -1:
 MAX_N_STEPS = 100_000  #: steps per sub-env of one PPO rollout
 MAX_ROLLOUT_STEPS = 10_000_000  #: n_steps * n_envs, PPO's rollout buffer
 MAX_BUDGET = 1_000_000_000  #: agent steps of one run (n_timesteps, learning_starts)
+#: the warm start's keys: they mean something only with a teacher
+TEACHER_KEYS = (
+    "teacher_episodes",
+    "bc_epochs",
+    "dagger_rounds",
+    "actor_delay",
+    "bc_weight",
+    "bc_smoothing",
+    "bc_temporal",
+)
 #: keys of this project beside the zoo's and SB3's (the zoo would pass them to the algorithm)
 PROJECT_KEYS = (
     "env_kwargs",
@@ -96,23 +106,7 @@ PROJECT_KEYS = (
     "eval_suite",
     "initial_adaptation",
     "teacher",
-    "teacher_episodes",
-    "bc_epochs",
-    "dagger_rounds",
-    "actor_delay",
-    "bc_weight",
-    "bc_smoothing",
-    "bc_temporal",
-)
-#: the warm start's keys: they mean something only with a teacher
-TEACHER_KEYS = (
-    "teacher_episodes",
-    "bc_epochs",
-    "dagger_rounds",
-    "actor_delay",
-    "bc_weight",
-    "bc_smoothing",
-    "bc_temporal",
+    *TEACHER_KEYS,
 )
 #: this project's keys rl-baselines3-zoo does not know (it handles env_kwargs and the action noise)
 PROJECT_ONLY_KEYS = tuple(k for k in PROJECT_KEYS if k not in ("env_kwargs", "noise_type", "noise_std"))
