@@ -488,18 +488,22 @@ class ResidualAgentPolicy(BatchedPolicy):
         :class:`~astsmc_gym.residual_env.ResidualSettings`) over the controller ``base_factory``
         builds.
         """
-        return cls(
-            agent,
-            settings.decision_period,
-            settings.residual_limit,
-            settings.base,
-            dt=dt,
-            base_kappa=settings.base_kappa,
-            residual_power=settings.residual_power,
-            observer=settings.observer,
-            adaptation_range=settings.adaptation_range,
-            base_factory=base_factory,
-        )
+        return cls(agent, dt=dt, base_factory=base_factory, **cls.settings_kwargs(settings))
+
+    @staticmethod
+    def settings_kwargs(settings: Any) -> dict[str, Any]:
+        """The arguments of :class:`ResidualAgentPolicy` that a residual env's ``settings`` fix (all but the agent,
+        ``dt`` and ``base_factory``).
+        """
+        return {
+            "decision_period": settings.decision_period,
+            "residual_limit": settings.residual_limit,
+            "base": settings.base,
+            "base_kappa": settings.base_kappa,
+            "residual_power": settings.residual_power,
+            "observer": settings.observer,
+            "adaptation_range": settings.adaptation_range,
+        }
 
     def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
         """ASTSMC's (z, b_hat), the last command, the held action ``(n, 3 channels)`` and the

@@ -41,7 +41,7 @@ from astsmc_eval.io import check_writable, write_atomic, write_with
 from astsmc_gym import RESIDUAL_ENV_ID
 from astsmc_gym.params import DT, N_JOINTS
 from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, Suite, check_training_seeds
-from astsmc_train.config import MAX_BUDGET, PROJECT_KEYS, PROJECT_ONLY_KEYS
+from astsmc_train.config import MAX_BUDGET, PROJECT_KEYS, PROJECT_ONLY_KEYS, setting
 
 __all__ = ["check_out_folder", "load_hyperparams", "main", "resolve_params", "saved_args", "train"]
 
@@ -316,7 +316,7 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
             set_initial_mean(model, entries, float(params["initial_adaptation"]))
         if teacher is not None:  # the actor will be (or was) cloned: it acts from the first step
             model.warm_started = True
-            model.actor_delay = int(params.get("actor_delay", 0))
+            model.actor_delay = setting(params, "actor_delay")
         return model
 
     teacher = params.get("teacher")
@@ -334,15 +334,15 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
                 residual,
                 params.get("scenario", "randomized"),
                 member=args.seed,
-                episodes=int(params.get("teacher_episodes", 32)),
-                epochs=int(params.get("bc_epochs", 20)),
-                dagger_rounds=int(params.get("dagger_rounds", 1)),
+                episodes=setting(params, "teacher_episodes"),
+                epochs=setting(params, "bc_epochs"),
+                dagger_rounds=setting(params, "dagger_rounds"),
                 per_joint=per_joint,
                 teacher_adaptation=float(params.get("initial_adaptation") or 0.0),
                 suite=twin,
                 initial_std=initial_std,
-                smoothing=float(params.get("bc_smoothing", 0.0)),
-                temporal=float(params.get("bc_temporal", 0.0)),
+                smoothing=float(setting(params, "bc_smoothing")),
+                temporal=float(setting(params, "bc_temporal")),
             )
 
     return Built(
@@ -357,7 +357,7 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         eval_freq,
         checkpoint_freq,
         warm,
-        float(params.get("bc_weight", 0.0)),
+        float(setting(params, "bc_weight")),
     )
 
 
@@ -457,11 +457,13 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
     start = int(model.num_timesteps)
     asked = max(0, built.total - start)
     t0 = time.perf_counter()
+    anchor = None
     if built.warm_start is not None and not resumed:
         done, data = built.warm_start(model)
         write_atomic(out / "warm_start.json", json.dumps(done._asdict(), indent=1) + "\n")
         if built.anchor_weight > 0:  # the anchor's samples, for this run and for its resume
             write_with(out / WARM_DATA, lambda tmp: _save_arrays(tmp, obs=data[0], labels=data[1]))
+            anchor = data
         print(
             f"warm start: {done.samples} samples of the teacher cloned in {done.seconds:.0f} s (fit MSE "
             f"{done.mse:.4f}); on held-out training episodes the teacher scores {done.teacher_rms:.3f} deg, "
@@ -469,9 +471,11 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
             file=sys.stderr,
         )
     if built.anchor_weight > 0:
-        from astsmc_train.checkpoints import read_anchor
+        if anchor is None:  # a resumed run: the samples its warm start kept
+            from astsmc_train.checkpoints import read_anchor
 
-        model.set_anchor(*read_anchor(out / WARM_DATA, model.observation_space.shape[0]), built.anchor_weight)
+            anchor = read_anchor(out / WARM_DATA, model.observation_space.shape[0])
+        model.set_anchor(*anchor, built.anchor_weight)
     model.learn(
         asked,
         callback=callbacks,

@@ -22,7 +22,7 @@ Keys are of three kinds:
   twin), ``teacher_episodes`` (training episodes per round, default 32), ``bc_epochs``
   (passes of the fit, default 20), ``dagger_rounds`` (default 1), ``actor_delay`` (agent
   steps during which the actor is held while the critic learns, default 0) and ``bc_weight``
-  (the teacher anchor's weight, default 0: none; :class:`~astsmc_train.algorithms.TeacherAnchorMixin`)
+  (the teacher anchor's weight, default 0: none; :class:`~astsmc_train.algorithms.TeacherAnchorMixin`),
   ``bc_smoothing`` and ``bc_temporal`` (sigma and weight of the fit's spatial and temporal
   smoothness terms, default 0: none; :func:`~astsmc_train.teacher.fit_actor`).
 
@@ -70,6 +70,7 @@ __all__ = [
     "ResidualEnvKwargs",
     "TrainConfig",
     "check_config",
+    "setting",
 ]
 
 MAX_TRAIN_ENVS = 1024  #: sub-envs of one training run
@@ -254,6 +255,13 @@ def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], wh
             f"got {config.n_steps} * {config.n_envs}"
         )
     return config.model_dump(exclude_unset=True)
+
+
+def setting(params: dict[str, Any], key: str) -> Any:
+    """``params[key]``, or :class:`TrainConfig`'s default for a key the config left out
+    (:func:`check_config` keeps only the keys that were set).
+    """
+    return params[key] if key in params else TrainConfig.model_fields[key].default
 
 
 def _check_teacher(config: TrainConfig, params: dict[str, Any], algo: str, where: str) -> None:

@@ -121,7 +121,7 @@ class TeacherResidualPolicy(ResidualAgentPolicy):
                 f"teacher: needs a residual on the ASTSMC with residual_power 1, got base={settings.base}, "
                 f"residual_power={settings.residual_power}"
             )
-        super().__init__(_Labeller(agent), dt=teacher.dt, base_factory=astsmc_base, **_policy_kwargs(settings))
+        super().__init__(_Labeller(agent), dt=teacher.dt, base_factory=astsmc_base, **self.settings_kwargs(settings))
         self.teacher = teacher
         self.b_teacher = float(teacher_adaptation)
         self._own = len(super().initial_state(1))
@@ -159,17 +159,6 @@ class TeacherResidualPolicy(ResidualAgentPolicy):
         self.labeller.decide = count[:, 0] % self.period == 0
         u, own = super().control(obs, own)
         return u, (*own, *teacher_state)
-
-
-def _policy_kwargs(settings: ResidualSettings) -> dict[str, Any]:
-    """:class:`ResidualAgentPolicy`'s arguments from the residual env's settings."""
-    return {
-        "decision_period": settings.decision_period,
-        "residual_limit": settings.residual_limit,
-        "base_kappa": settings.base_kappa,
-        "observer": settings.observer,
-        "adaptation_range": settings.adaptation_range,
-    }
 
 
 class TeacherLabels(NamedTuple):
