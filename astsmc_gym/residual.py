@@ -61,10 +61,16 @@ total variation of u that the leaderboard reports as chattering (an absolute val
 back-and-forth moves cost as much per volt as large ones). ``error_l1_weight`` w > 0 (default
 0) adds -w mean_{k,i} |e_i[k]| / 10 deg to the error term: shaping, since with the square
 alone a 1 deg offset costs 1 % of a 10 deg error, too little to learn from beside the
-transients (both terms vanish only at zero error). A failure adds the error's penalty held for
+transients (both terms vanish only at zero error). ``command_rate_penalty`` w_u > 0 (default 0)
+also subtracts w_u mean_i sum_k |u_i[k] - u_i[k-1]| / ``residual_limit``, the change of the
+whole applied command over the decision's periods: the base's own moves (and what the
+adaptation channel does to them) as well as the residual's step, the quantity whose time
+average is the leaderboard's TV(u). An episode's first period has no predecessor and counts
+nothing, as in the metric. A failure adds the error's penalty held for
 the rest of the episode, as the metric counts it, so failing never pays. With
 ``ResidualBatch.joint_rewards`` set, ``extra["joint_reward"]`` (n, 3) holds each joint's share,
--mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |r_i - r_prev,i| / ``residual_limit``, whose
+-mean_k (e_i[k] / 10 deg)^2 - ``rate_penalty`` |r_i - r_prev,i| / ``residual_limit`` (minus
+joint i's command term), whose
 mean over the joints is the reward (what a per-joint policy learns from, :mod:`astsmc_gym.per_joint`), and
 ``extra["joint_error_reward"]`` its error term alone (with the L1 term).
 """
@@ -282,6 +288,7 @@ class ResidualBatch:
         observer: add the error's integral and the disturbance estimate (entries 33-38).
         error_l1_weight: weight w of the reward's optional L1 term (module docstring).
         adaptation_range: R of the adaptation channel (module docstring); 1: no channel.
+        command_rate_penalty: weight of the penalty on the whole command's change (module docstring).
         base_factory: builds the controller underneath (:class:`BaseController`), called
             with ``(dt, base_kappa)``; required even with ``base=False``, whose features
             still use its slope and initial state.
@@ -302,9 +309,13 @@ class ResidualBatch:
         observer: bool = False,
         error_l1_weight: float = 0.0,
         adaptation_range: float = 1.0,
+        command_rate_penalty: float = 0.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
+        self.command_rate_penalty = float(command_rate_penalty)
+        self._u_sent = np.zeros((n, N_JOINTS))  # the last applied command [V]
+        self._sent_any = np.zeros(n, dtype=bool)  # whether the episode has applied one
         self.adaptation_range = float(adaptation_range)
         self.channels = action_channels(self.adaptation_range)
         self.error_l1_weight = float(error_l1_weight)
@@ -376,6 +387,8 @@ class ResidualBatch:
         self._state[0][rows], self._state[1][rows] = fresh_z, fresh_b
         self._u_prev[rows] = 0.0
         self._a_prev[rows] = 0.0
+        self._u_sent[rows] = 0.0
+        self._sent_any[rows] = False
         if self._mem is not None:
             self._mem.assign(rows, observer_restart(self._mem.rows(rows), split_observation(obs), fresh=True))
         return self.features(rows), f
@@ -400,6 +413,8 @@ class ResidualBatch:
         obs, state, u_base, mem = self._obs, self._state, self._u_prev, self._mem
         joint = np.zeros((n, N_JOINTS)) if self.joint_rewards else None
         l1 = self.error_l1_weight
+        u_sent, sent_any = self._u_sent, self._sent_any
+        moved = np.zeros((n, N_JOINTS))  # sum_k |u[k] - u[k-1]| over the decision's live periods [V]
         res = None
         for k in range(p):
             error_trace[:, k] = self.arm.error()
@@ -411,6 +426,8 @@ class ResidualBatch:
             # the command as a policy of the base env sends it: float32 (so the two agree bit for bit)
             res = self.arm.step(command.astype(np.float32))
             u_trace[:, k] = res.u
+            moved += np.where((alive & sent_any)[:, None], np.abs(res.u - u_sent), 0.0)
+            u_sent, sent_any = res.u, np.ones(n, dtype=bool)
             obs = res.obs
             step_reward = res.reward
             if l1:
@@ -431,15 +448,21 @@ class ResidualBatch:
                 failed |= newly
                 alive &= ~newly
         self._obs, self._state, self._u_prev, self._mem = obs, state, u_base, mem
+        self._u_sent, self._sent_any = np.array(u_sent, dtype=np.float64), sent_any
         change = np.abs(shaped - shape_action(self._a_prev, self.power))
         self._a_prev = a
-        reward = reward / p - self.rate_penalty * np.mean(change, axis=1)
+        joint_penalty = self.rate_penalty * change
+        if self.command_rate_penalty:
+            joint_penalty = joint_penalty + self.command_rate_penalty * moved / self.limit_v
+            reward = reward / p - np.mean(joint_penalty, axis=1)
+        else:  # the expression of the runs before the command term, bit for bit
+            reward = reward / p - self.rate_penalty * np.mean(change, axis=1)
         extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
         if scale is not None:
             extra["kappa_scale"] = scale
         if joint is not None:
             extra["joint_error_reward"] = joint / p
-            extra["joint_reward"] = joint / p - self.rate_penalty * change
+            extra["joint_reward"] = joint / p - joint_penalty
         feats = self.features()
         if mem is not None:  # the next decision's window starts here
             self._mem = observer_restart(mem, split_observation(obs))

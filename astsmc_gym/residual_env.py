@@ -21,6 +21,9 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
 * ``adaptation_range``: R >= 1; R > 1 adds the adaptation channel b (the action is then
   ``(6,)``: the voltage a, then b), which multiplies the base's adaptation gain by R^min(b, 0) for the
   decision (default 1: no channel; needs ``base``);
+* ``command_rate_penalty``: weight w_u >= 0 of the penalty on the whole applied command's change,
+  w_u mean_i sum_k |u_i[k] - u_i[k-1]| / residual_limit per decision (default 0; TV(u)'s share
+  that the residual's own rate penalty does not see);
 * ``base_factory``: builds the controller underneath (:class:`~astsmc_gym.residual.BaseController`),
   called with ``(dt, base_kappa)``. This package holds no controller: the registered
   ``ThreeDofArmResidual-v0`` injects the paper's ASTSMC through its entry point in
@@ -72,6 +75,7 @@ class ResidualSettings(NamedTuple):
     observer: bool = False  #: the observation has the error's integral and the disturbance estimate
     error_l1_weight: float = 0.0  #: weight of the reward's L1 term on the error
     adaptation_range: float = 1.0  #: R of the adaptation channel, kappa R^min(b, 0) (1: no channel)
+    command_rate_penalty: float = 0.0  #: weight of the penalty on sum_k |u[k] - u[k-1]| / residual_limit
 
     @property
     def obs_size(self) -> int:
@@ -86,7 +90,13 @@ class ResidualSettings(NamedTuple):
 
 #: upper ends of the residual's settings: far beyond any useful value, and low enough that the
 #: arithmetic stays finite (a base_kappa of 1e308 made the command infinite)
-_MAX_SETTING = {"residual_limit": 1e3, "rate_penalty": 1e6, "error_l1_weight": 1e6, "base_kappa": 1e3}
+_MAX_SETTING = {
+    "residual_limit": 1e3,
+    "rate_penalty": 1e6,
+    "error_l1_weight": 1e6,
+    "base_kappa": 1e3,
+    "command_rate_penalty": 1e6,
+}
 MAX_ADAPTATION_RANGE = 1e12  #: R beyond which kappa / R is below 1e-12 of kappa: off in all but name
 
 
@@ -111,6 +121,7 @@ def residual_settings(
     observer: Any = False,
     error_l1_weight: Any = 0.0,
     adaptation_range: Any = 1.0,
+    command_rate_penalty: Any = 0.0,
 ) -> ResidualSettings:
     """The residual env's own arguments (module docstring), checked.
 
@@ -123,7 +134,12 @@ def residual_settings(
         if not isinstance(flag, bool):
             raise ValueError(f"{name}: expected True or False, got {flag!r}")
     limit = default_residual_limit(base, u_max) if residual_limit is None else residual_limit
-    checked = [("residual_limit", limit), ("rate_penalty", rate_penalty), ("error_l1_weight", error_l1_weight)]
+    checked = [
+        ("residual_limit", limit),
+        ("rate_penalty", rate_penalty),
+        ("error_l1_weight", error_l1_weight),
+        ("command_rate_penalty", command_rate_penalty),
+    ]
     if base_kappa is not None:
         checked.append(("base_kappa", base_kappa))
     for name, v in checked:
@@ -151,6 +167,7 @@ def residual_settings(
         observer,
         float(error_l1_weight),
         float(adaptation_range),
+        float(command_rate_penalty),
     )
 
 
@@ -205,6 +222,7 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         observer: bool = False,
         error_l1_weight: float = 0.0,
         adaptation_range: float = 1.0,
+        command_rate_penalty: float = 0.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())
@@ -235,6 +253,7 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         observer: bool = False,
         error_l1_weight: float = 0.0,
         adaptation_range: float = 1.0,
+        command_rate_penalty: float = 0.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())

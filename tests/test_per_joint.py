@@ -52,9 +52,13 @@ def test_joint_shared_agent_maps_each_joint_to_its_own_action():
     np.testing.assert_allclose(one, a[1])
 
 
-def run_joint_rewards(rate_penalty: float, steps: int = 30, error_l1_weight: float = 0.0):
+def run_joint_rewards(rate_penalty: float, steps: int = 30, error_l1_weight: float = 0.0, command: float = 0.0):
     env = ThreeDofArmResidualVectorEnv(
-        num_envs=4, rate_penalty=rate_penalty, max_episode_steps=25, error_l1_weight=error_l1_weight
+        num_envs=4,
+        rate_penalty=rate_penalty,
+        max_episode_steps=25,
+        error_l1_weight=error_l1_weight,
+        command_rate_penalty=command,
     )
     env._batch.joint_rewards = True
     env.reset(seed=11)
@@ -66,9 +70,11 @@ def run_joint_rewards(rate_penalty: float, steps: int = 30, error_l1_weight: flo
     return out
 
 
-@pytest.mark.parametrize(("rate_penalty", "l1"), [(0.0, 0.0), (2.5, 0.0), (2.5, 0.3)])
-def test_the_three_joints_rewards_average_to_the_envs_reward(rate_penalty, l1):
-    out = run_joint_rewards(rate_penalty, error_l1_weight=l1)
+@pytest.mark.parametrize(
+    ("rate_penalty", "l1", "command"), [(0.0, 0.0, 0.0), (2.5, 0.0, 0.0), (2.5, 0.3, 0.0), (2.5, 0.3, 0.4)]
+)
+def test_the_three_joints_rewards_average_to_the_envs_reward(rate_penalty, l1, command):
+    out = run_joint_rewards(rate_penalty, error_l1_weight=l1, command=command)
     for reward, joint, _ in out:
         np.testing.assert_allclose(joint.mean(axis=1), reward, rtol=1e-12, atol=1e-15)
     assert any(d.any() for *_, d in out)  # the autoreset step is covered: all zeros there

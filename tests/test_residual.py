@@ -217,6 +217,49 @@ def test_the_l1_term_adds_the_mean_absolute_error_over_the_decision():
     assert r1 < r0
 
 
+def test_the_command_term_charges_the_whole_commands_total_variation_as_the_metric_counts_it():
+    """Over an episode the term adds up to w / limit * mean_i sum_k |u_i[k] - u_i[k-1]| with
+    u the applied command (the base's moves included), which is metrics.tv_rate times the
+    duration: the same motion as without the term, only the reward differs.
+    """
+    w, limit = 0.7, 3.0
+    agent = LinearAgent(seed=4, scale=0.5)
+    plain = gym.make(RID, scenario="realistic", residual_limit=limit, rate_penalty=0.5, max_episode_steps=120)
+    charged = gym.make(
+        RID, scenario="realistic", residual_limit=limit, rate_penalty=0.5, command_rate_penalty=w, max_episode_steps=120
+    )
+    runs = []
+    for env in (plain, charged):
+        obs, _ = env.reset(seed=5)
+        rewards, us, done = [], [], False
+        while not done:
+            obs, r, term, trunc, info = env.step(agent.predict(obs[None])[0][0])
+            rewards.append(r)
+            us.append(info["u_trace"])
+            done = term or trunc
+        runs.append((np.array(rewards), np.concatenate(us)))
+    (r0, u0), (r1, u1) = runs
+    np.testing.assert_array_equal(u0, u1)  # the term changes the reward only
+    per_decision = r0 - r1
+    assert (per_decision >= 0).all() and per_decision[1:].min() > 0
+    duration = u0.shape[0] * 1e-3  # [s]
+    tv = metrics.tv_rate(u0[None], 1e-3)[0]  # [V/s] per joint
+    assert per_decision.sum() == pytest.approx(w / limit * np.mean(tv * duration), rel=1e-9)
+    # decision by decision: the step from the last decision's final period counts in the next
+    moved = np.abs(np.diff(u0, axis=0, prepend=u0[:1])).reshape(-1, 10, 3).sum(axis=1).mean(axis=1)
+    np.testing.assert_allclose(per_decision, w / limit * moved, rtol=1e-9, atol=1e-15)
+
+
+def test_a_zero_command_term_is_the_reward_without_it_bit_for_bit():
+    a = np.array([0.2, -0.4, 0.6], dtype=np.float32)
+    rewards = []
+    for kwargs in ({}, {"command_rate_penalty": 0.0}):
+        env = gym.make(RID, scenario="randomized", rate_penalty=0.5, **kwargs)
+        env.reset(seed=2)
+        rewards.append([env.step(a * k)[1] for k in (1.0, -0.5, 0.25)])
+    assert rewards[0] == rewards[1]
+
+
 def test_failing_never_pays():
     class Push:
         def predict(self, obs, state=None, episode_start=None, deterministic=True):
@@ -304,6 +347,9 @@ def test_vector_env_equals_scalar_env_and_counts_decisions():
         ({"base": "yes"}, "base"),
         ({"observer": 1}, "observer"),
         ({"error_l1_weight": -0.1}, "error_l1_weight"),
+        ({"command_rate_penalty": -0.1}, "command_rate_penalty"),
+        ({"command_rate_penalty": float("inf")}, "command_rate_penalty"),
+        ({"command_rate_penalty": True}, "command_rate_penalty"),
         ({"rate_penalty": float("nan")}, "rate_penalty"),
         ({"base_kappa": -2.0}, "base_kappa"),
         ({"base_kappa": "fast"}, "base_kappa"),

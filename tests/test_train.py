@@ -21,7 +21,7 @@ from astsmc_eval.models import load_sb3_policy
 from astsmc_eval.policies import load_residual_agent
 from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
-from astsmc_gym.suites import VALIDATION_SUITE, load_suite
+from astsmc_gym.suites import SUITE_DIR, VALIDATION_SUITE, load_suite
 from astsmc_train.cli import main
 
 TINY = {
@@ -504,3 +504,40 @@ def test_the_shipped_models_configs_are_what_the_documented_commands_resolve():
             assert command[:3] == ["astsmc-train", "--algo", "sac"] and ("--no-base" in command) == (name == "sac-pure")
             assert command[command.index("--seeds") + 1 :][: len(seeds)] == [str(s) for s in seeds]
             assert [m.parent.name for m in members] == [f"seed_{s}" for s in seeds]
+
+
+def test_the_best_within_budget_ranks_any_point_within_the_tv_budget_first(tmp_path):
+    from astsmc_gym.residual_env import residual_settings
+    from astsmc_train.callbacks import ValidationCallback
+
+    suite = load_suite(SUITE_DIR / "realistic-validation.yaml")
+    assert suite.tv_budget == 110.0
+    settings = residual_settings()
+
+    def point(rms, tv):
+        return {"timesteps": 0, "rms_deg": rms, "tv_u": tv, "failure_rate": 0.0, "wall_time_s": 0.0}
+
+    inside, outside, better_outside = point(1.2, 90.0), point(1.0, 150.0), point(0.8, 120.0)
+    choose = ValidationCallback(suite, tmp_path, 10, settings, 1e-3, within_budget=True)
+    plain = ValidationCallback(suite, tmp_path, 10, settings, 1e-3)
+    assert choose.better(outside, None) and choose.better(better_outside, outside)
+    assert choose.better(inside, better_outside)  # the first point within the budget wins
+    assert not choose.better(better_outside, inside)  # and a lower RMS over it does not replace it
+    assert choose.better(point(1.1, 110.0), inside)  # at the budget counts as within it
+    assert not choose.better(point(1.1, float("nan")), inside)
+    assert plain.better(better_outside, inside) and not plain.better(inside, better_outside)
+
+
+def test_a_run_with_best_within_budget_keeps_the_best_point_by_that_rule(tmp_path):
+    out = tmp_path / "run"
+    cfg = write_config(
+        tmp_path / "c.yml", eval_suite="realistic-validation", scenario="realistic", best_within_budget=True
+    )
+    argv = ["--algo", "sac", "--timesteps", "1200", "--seed", "1", "--out", str(out), "--config", str(cfg)]
+    assert main([*argv, "--no-progress"]) == 0
+    state = json.loads((out / "validation.json").read_text())
+    assert len(state["curve"]) >= 3
+    inside = [p for p in state["curve"] if p["tv_u"] <= 110.0]
+    ranked = inside or state["curve"]
+    assert state["best"] == min(ranked, key=lambda p: p["rms_deg"])
+    assert yaml.safe_load((out / "config.yml").read_text())["best_within_budget"] is True

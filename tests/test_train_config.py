@@ -53,6 +53,8 @@ ENV = "ThreeDofArmResidual-v0"
         ({"initial_adaptation": -0.5}, "initial_adaptation: -0.5 needs the adaptation channel"),
         ({"initial_adaptation": -1.0, "env_kwargs": {"adaptation_range": 10.0}}, "initial_adaptation: input should be"),
         ({"env_kwargs": {"adaptation_range": 0.5}}, "env_kwargs.adaptation_range: input should be greater than"),
+        ({"env_kwargs": {"command_rate_penalty": -1.0}}, "env_kwargs.command_rate_penalty: input should be greater"),
+        ({"best_within_budget": "yes"}, "best_within_budget: input should be a valid boolean, got 'yes'"),
     ],
 )
 def test_config_files_are_checked_strictly_in_one_line(extra, message, tmp_path):

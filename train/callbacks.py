@@ -4,7 +4,9 @@
 :class:`~astsmc_gym.residual.ResidualAgentPolicy` (exactly as the leaderboard will), scores it
 on the validation suite (seeds disjoint from every test suite) with the shared metric, logs
 ``eval/rms_deg`` to TensorBoard, appends the learning curve to ``validation.json`` and keeps
-the best model as ``best_model.zip``. Its state is in that file, so a resumed run goes on
+the best model as ``best_model.zip`` (the lowest RMS; with ``within_budget``, any point whose
+TV(u) is within the suite's budget ranks before every point over it, as on the leaderboard).
+Its state is in that file, so a resumed run goes on
 (``astsmc_train.checkpoints`` rewinds the file to the checkpoint a run resumes from, checked
 by :func:`check_validation_state`).
 """
@@ -82,12 +84,23 @@ class ValidationCallback(BaseCallback):
         residual: the training env's :class:`~astsmc_gym.residual_env.ResidualSettings`.
         dt: control period [s].
         per_joint: the agent is a per-joint policy (:mod:`astsmc_gym.per_joint`).
+        within_budget: keep as the best the lowest RMS among the points within the suite's TV(u)
+            budget [V/s] while there is one (the lowest over it before); False, or a suite
+            without a budget: the lowest RMS.
     """
 
     def __init__(
-        self, suite: Suite, out: Path, eval_freq: int, residual: ResidualSettings, dt: float, per_joint: bool = False
+        self,
+        suite: Suite,
+        out: Path,
+        eval_freq: int,
+        residual: ResidualSettings,
+        dt: float,
+        per_joint: bool = False,
+        within_budget: bool = False,
     ) -> None:
         super().__init__()
+        self.budget = suite.tv_budget if within_budget else None
         check_training_seeds(suite.seeds, "validation seeds")
         self.suite, self.out, self.eval_freq, self.residual, self.dt = suite, Path(out), int(eval_freq), residual, dt
         self.per_joint = per_joint
@@ -128,12 +141,23 @@ class ValidationCallback(BaseCallback):
         self.state["curve"].append(point)
         self.logger.record("eval/rms_deg", score)
         self.logger.record("eval/tv_u", point["tv_u"])
-        best = self.state["best"]
-        if best is None or score < best["rms_deg"]:
+        if self.better(point, self.state["best"]):
             write_with(self.out / "best_model.zip", lambda tmp: self.model.save(tmp))
             self.state["best"] = point
         write_json_atomic(self.out / "validation.json", self.state)
         return score
+
+    def better(self, point: dict[str, Any], best: dict[str, Any] | None) -> bool:
+        """Whether ``point`` replaces ``best`` (class docstring): within the budget beats over
+        it (a NaN TV(u) counts as over), then the lower RMS [deg].
+        """
+        if best is None:
+            return True
+        if self.budget is not None:
+            ok, best_ok = point["tv_u"] <= self.budget, best["tv_u"] <= self.budget
+            if ok != best_ok:
+                return ok
+        return point["rms_deg"] < best["rms_deg"]
 
 
 class SpeedCallback(BaseCallback):

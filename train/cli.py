@@ -206,6 +206,8 @@ class Built:
     warm_start: Callable[[Any], Any] | None = None
     #: the teacher anchor's weight (``bc_weight``; 0: none)
     anchor_weight: float = 0.0
+    #: the best model is chosen within the validation suite's TV(u) budget (``best_within_budget``)
+    within_budget: bool = False
 
 
 def _positive(params: dict[str, Any], key: str) -> int:
@@ -358,6 +360,7 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         checkpoint_freq,
         warm,
         float(setting(params, "bc_weight")),
+        bool(setting(params, "best_within_budget")),
     )
 
 
@@ -446,7 +449,9 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
             f"({learning_starts}): the agent learns nothing",
             file=sys.stderr,
         )
-    validation = ValidationCallback(built.suite, out, built.eval_freq, built.residual, DT, built.per_joint)
+    validation = ValidationCallback(
+        built.suite, out, built.eval_freq, built.residual, DT, built.per_joint, built.within_budget
+    )
     callbacks = CallbackList(  # validation first: the checkpoint at the end holds the last point
         [
             validation,

@@ -16,7 +16,10 @@ Keys are of three kinds:
   ``randomized``), ``eval_suite`` (the validation suite the checkpoints are scored on, default
   ``randomized-validation``; validation seeds only) and ``initial_adaptation`` (b0 in (-1, 1):
   the actor's initial mean of the env's adaptation channel, so the agent starts from a slowed
-  adaptation, kappa R^b0, while a zero action stays Table 1's ASTSMC; SAC and TD3), and a
+  adaptation, kappa R^b0, while a zero action stays Table 1's ASTSMC; SAC and TD3),
+  ``best_within_budget`` (``best_model.zip`` is the lowest validation RMS among the
+  checkpoints within the validation suite's TV(u) budget, while one is; default false: the
+  lowest RMS; :class:`~astsmc_train.callbacks.ValidationCallback`), and a
   teacher's warm start (:mod:`astsmc_train.teacher`, SAC only): ``teacher`` (a built-in
   policy's name, e.g. ``pid-tuned``; its per-suite gains are those of ``eval_suite``'s test
   twin), ``teacher_episodes`` (training episodes per round, default 32), ``bc_epochs``
@@ -106,6 +109,7 @@ PROJECT_KEYS = (
     "scenario",
     "eval_suite",
     "initial_adaptation",
+    "best_within_budget",
     "teacher",
     *TEACHER_KEYS,
 )
@@ -133,6 +137,7 @@ class ResidualEnvKwargs(StrictModel):
     observer: bool = False
     error_l1_weight: NonNegative = 0.0
     adaptation_range: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
+    command_rate_penalty: NonNegative = 0.0
 
 
 class NetArch(StrictModel):
@@ -181,6 +186,7 @@ class TrainConfig(StrictModel):
     bc_weight: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
     bc_smoothing: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] = 0.0
     bc_temporal: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
+    best_within_budget: bool = False
     # stable-baselines3's (SAC, TD3, PPO)
     learning_rate: Schedule | None = None
     buffer_size: Annotated[int, Field(ge=1, le=MAX_BUFFER_SIZE)] | None = None
