@@ -97,7 +97,7 @@ def test_the_warm_started_clone_tracks_like_its_teacher_not_like_astsmc():
     # sac-teacher.yml's channel: R = 1e8, the teacher at b = -0.5 (kappa = 2e-4)
     settings = SETTINGS._replace(adaptation_range=1e8)
     model = _model(settings)
-    done, (x, y) = warm_start(
+    done, (x, y, x_next) = warm_start(
         model, "pid-tuned", settings, "realistic", member=0, episodes=8, epochs=10, dagger_rounds=1, per_joint=True,
         teacher_adaptation=-0.5, suite="realistic-test", initial_std=0.1,
     )  # fmt: skip
@@ -107,6 +107,9 @@ def test_the_warm_started_clone_tracks_like_its_teacher_not_like_astsmc():
     assert done.base_rms == base and done.base_tv == float(metrics.tv_rate(astsmc.u, astsmc.dt).mean())
     assert done.samples == 2 * 8 * 2000 * 3 == len(x) == len(y) and len(done.rounds_rms) == 1
     assert x.shape[1] == 16 and y.shape[1] == 2 and x.dtype == y.dtype == np.float32
+    assert x_next.shape == x.shape and x_next.dtype == np.float32
+    # the next decision's observation row by row: decisions are rows of 8 episodes, 3 joints each
+    np.testing.assert_array_equal(x_next[:24], x[24:48])
     # on the same episodes ASTSMC is far behind the teacher, and the clone closes most of the gap
     assert done.teacher_rms < 0.5 * base, (done, base)
     assert done.clone_rms < done.teacher_rms + 0.5 * (base - done.teacher_rms), (done, base)
@@ -241,6 +244,30 @@ def test_the_anchor_pulls_the_actor_to_the_labels_after_the_delay_only():
     assert error() < 0.2 * held, (held, error())
 
 
+def test_the_anchors_temporal_term_keeps_the_actor_smooth_along_the_labels_sequence():
+    """Labels that flip sign every decision: the plain anchor pulls the actor onto the flips,
+    the anchor with the fit's temporal term keeps its consecutive actions close.
+    """
+    changes = {}
+    for temporal in (0.0, 30.0):
+        model = _model()
+        model.learning_starts = 0
+        rng = np.random.default_rng(0)
+        # the observation alternates between two regions, the labels with it
+        sign = np.where(np.arange(513) % 2 == 0, 1.0, -1.0)[:, None]
+        walk = (sign + rng.normal(0, 0.1, (513, model.observation_space.shape[0]))).astype(np.float32)
+        x, x_next = walk[:-1], walk[1:]
+        y = (0.5 * sign[:-1] * np.ones((1, 2))).astype(np.float32)
+        model.set_anchor(x, y, 100.0, x_next if temporal else None, 0.0, temporal)
+        model.actor_delay = 0
+        model.learn(600)
+        a = model.predict(walk, deterministic=True)[0]
+        changes[temporal] = float(np.mean(np.abs(np.diff(a, axis=0))))
+    assert changes[0.0] > 0.5 and changes[30.0] < 0.3 * changes[0.0], changes
+    with pytest.raises(ValueError, match="needs next_obs"):
+        model.set_anchor(x, y, 100.0, None, 0.0, 1.0)
+
+
 def _anchor_file(tmp_path, **arrays):
     path = tmp_path / f"anchor_{len(list(tmp_path.iterdir()))}.npz"
     with open(path, "wb") as f:
@@ -252,8 +279,10 @@ def test_a_bad_anchor_file_is_a_one_line_error_and_runs_nothing(tmp_path):
     from astsmc_train.checkpoints import read_anchor
 
     good = {"obs": np.zeros((4, 16), np.float32), "labels": np.zeros((4, 2), np.float32)}
-    obs, labels = read_anchor(_anchor_file(tmp_path, **good), 16)
-    assert obs.shape == (4, 16) and labels.shape == (4, 2)
+    obs, labels, following = read_anchor(_anchor_file(tmp_path, **good), 16)
+    assert obs.shape == (4, 16) and labels.shape == (4, 2) and following is None  # a file of before next_obs
+    nxt = read_anchor(_anchor_file(tmp_path, **good, next_obs=np.ones((4, 16), np.float32)), 16)[2]
+    np.testing.assert_array_equal(nxt, np.ones((4, 16), np.float32))
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"PK\x03\x04 not a zip")
     one = tmp_path / "one.npz"
@@ -263,7 +292,9 @@ def test_a_bad_anchor_file_is_a_one_line_error_and_runs_nothing(tmp_path):
         (tmp_path / "missing.npz", "missing"),
         (junk, "not a numpy .npz file"),
         (one, "got one array"),
-        (_anchor_file(tmp_path, obs=good["obs"]), r"expected the arrays obs and labels, got \['obs'\]"),
+        (_anchor_file(tmp_path, obs=good["obs"]), r"expected the arrays obs, labels and next_obs, got \['obs'\]"),
+        (_anchor_file(tmp_path, **good, next_obs=np.zeros((3, 16), np.float32)), "next_obs of obs's shape"),
+        (_anchor_file(tmp_path, **good, next_obs=np.full((4, 16), np.inf, np.float32)), "NaN or inf"),
         (_anchor_file(tmp_path, obs=np.zeros((4, 16)), labels=good["labels"]), "obs: expected float32"),
         (_anchor_file(tmp_path, obs=np.zeros((4, 14), np.float32), labels=good["labels"]), r"expected obs \(m, 16\)"),
         (_anchor_file(tmp_path, obs=np.full((4, 16), np.nan, np.float32), labels=good["labels"]), "NaN or inf"),

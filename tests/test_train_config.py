@@ -55,6 +55,8 @@ ENV = "ThreeDofArmResidual-v0"
         ({"env_kwargs": {"adaptation_range": 0.5}}, "env_kwargs.adaptation_range: input should be greater than"),
         ({"env_kwargs": {"command_rate_penalty": -1.0}}, "env_kwargs.command_rate_penalty: input should be greater"),
         ({"best_within_budget": "yes"}, "best_within_budget: input should be a valid boolean, got 'yes'"),
+        ({"teacher": "pid-tuned", "anchor_smoothness": True}, "anchor_smoothness: true keeps the fit's terms in the"),
+        ({"anchor_smoothness": True}, "anchor_smoothness: a warm-start setting, it needs a teacher"),
     ],
 )
 def test_config_files_are_checked_strictly_in_one_line(extra, message, tmp_path):

@@ -138,21 +138,72 @@ class ActorDelayMixin:
                 p.requires_grad_(True)
 
 
+def clone_loss(
+    actor: Any,
+    x: th.Tensor,
+    y: th.Tensor,
+    rng: np.random.Generator,
+    smoothing: float = 0.0,
+    x_next: th.Tensor | None = None,
+    temporal: float = 0.0,
+) -> th.Tensor:
+    """The teacher fit's loss on a minibatch, mean |pi(x) - y|^2 with pi the actor's deterministic action.
+
+    Two optional terms of CAPS (Mysore et al., 2021) keep it from chattering:
+
+    * ``smoothing`` sigma > 0, the spatial term mean |pi(x + eps) - pi(x)|^2, eps ~ N(0, sigma^2)
+      on every (scaled) entry, drawn from ``rng``;
+    * ``temporal`` w > 0 with ``x_next`` (the same episode's observation at the next decision,
+      row by row): w mean |pi(x_next) - pi(x)|^2.
+
+    ``x`` (m, entries), ``y`` (m, actions), float32 tensors.
+    """
+    a = actor(x, deterministic=True)
+    loss = th.mean((a - y) ** 2)
+    if smoothing > 0:
+        eps = th.as_tensor(rng.normal(0.0, smoothing, tuple(x.shape)), dtype=th.float32)
+        loss = loss + th.mean((actor(x + eps, deterministic=True) - a) ** 2)
+    if x_next is not None and temporal > 0:
+        loss = loss + temporal * th.mean((actor(x_next, deterministic=True) - a) ** 2)
+    return loss
+
+
 class TeacherAnchorMixin:
     """After each of SAC's training rounds, ``gradient_steps`` steps of the actor's optimiser on
-    ``bc_weight`` times the squared error of its deterministic action to the teacher's labels
+    ``bc_weight`` times the fit's loss (:func:`clone_loss`) on the teacher's labels
     (``set_anchor``; minibatches drawn from a generator seeded by the seed and the step count,
     so that a resumed run draws the same ones), once the actor delay is over: the clone stays
-    near its teacher while SAC improves on it.
+    near its teacher while SAC improves on it. Without smoothness terms the loss is the
+    squared error to the labels alone, which pulls the actor back to a fit without them, the
+    chattering one, however smooth the warm start was.
     """
 
     bc_weight: float = 0.0
     _anchor: Any = None
+    _anchor_terms: tuple[float, float] = (0.0, 0.0)
 
-    def set_anchor(self, obs: np.ndarray, labels: np.ndarray, weight: float) -> None:
-        """The teacher's labelled samples (per-joint with a per-joint agent) and the weight."""
-        self._anchor = (th.as_tensor(obs, dtype=th.float32), th.as_tensor(labels, dtype=th.float32))
+    def set_anchor(
+        self,
+        obs: np.ndarray,
+        labels: np.ndarray,
+        weight: float,
+        next_obs: np.ndarray | None = None,
+        smoothing: float = 0.0,
+        temporal: float = 0.0,
+    ) -> None:
+        """The teacher's labelled samples (per-joint with a per-joint agent), the weight, and
+        the optional smoothness terms of :func:`clone_loss` (``next_obs`` row by row with ``obs``,
+        needed for ``temporal`` > 0).
+        """
+        if temporal > 0 and (next_obs is None or np.shape(next_obs) != np.shape(obs)):
+            raise ValueError(
+                f"temporal: {temporal!r} needs next_obs of the shape of obs {np.shape(obs)}, "
+                f"got {None if next_obs is None else np.shape(next_obs)}"
+            )
+        nxt = None if temporal <= 0 else th.as_tensor(next_obs, dtype=th.float32)
+        self._anchor = (th.as_tensor(obs, dtype=th.float32), th.as_tensor(labels, dtype=th.float32), nxt)
         self.bc_weight = float(weight)
+        self._anchor_terms = (float(smoothing), float(temporal))
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_anchor"]  # type: ignore[misc]
@@ -162,12 +213,14 @@ class TeacherAnchorMixin:
         super().train(gradient_steps, batch_size)  # type: ignore[misc]
         if self._anchor is None or self.bc_weight <= 0 or self.num_timesteps < getattr(self, "actor_delay", 0):  # type: ignore[attr-defined]
             return
-        x, y = self._anchor
+        x, y, x_next = self._anchor
+        smoothing, temporal = self._anchor_terms
         rng = np.random.default_rng([int(getattr(self, "seed", None) or 0), int(self.num_timesteps)])  # type: ignore[attr-defined]
         actor = self.actor  # type: ignore[attr-defined]
         for _ in range(gradient_steps):
             idx = th.as_tensor(rng.integers(0, len(x), batch_size))
-            loss = self.bc_weight * th.mean((actor(x[idx], deterministic=True) - y[idx]) ** 2)
+            following = None if x_next is None else x_next[idx]
+            loss = self.bc_weight * clone_loss(actor, x[idx], y[idx], rng, smoothing, following, temporal)
             actor.optimizer.zero_grad()
             loss.backward()
             actor.optimizer.step()

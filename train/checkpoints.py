@@ -697,9 +697,11 @@ RUN_FILES = (
 MAX_ANCHOR_SAMPLES = 100_000_000  #: samples of a teacher anchor's file (a warm start labels far fewer)
 
 
-def read_anchor(path: Path, obs_size: int) -> tuple[np.ndarray, np.ndarray]:
-    """The teacher anchor's samples (``astsmc_train.cli.WARM_DATA``: ``obs`` (m, ``obs_size``)
-    and ``labels`` (m, actions), float32, finite), read as data only (``allow_pickle=False``).
+def read_anchor(path: Path, obs_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The teacher anchor's samples (``astsmc_train.cli.WARM_DATA``: ``obs`` (m, ``obs_size``),
+    ``labels`` (m, actions) and ``next_obs`` (m, ``obs_size``; a file written before the anchor
+    had smoothness terms has none: None), float32, finite), read as data only
+    (``allow_pickle=False``).
 
     Raises:
         ValueError: one line naming the file and what is wrong: missing, not an .npz, an entry
@@ -715,19 +717,24 @@ def read_anchor(path: Path, obs_size: int) -> tuple[np.ndarray, np.ndarray]:
     if not isinstance(npz, np.lib.npyio.NpzFile):
         raise ValueError(f"{where}: expected a numpy .npz file of the arrays obs and labels, got one array")
     with npz:
-        if sorted(npz.files) != ["labels", "obs"]:
-            raise ValueError(f"{where}: expected the arrays obs and labels, got {sorted(npz.files)}")
+        if sorted(npz.files) not in (["labels", "obs"], ["labels", "next_obs", "obs"]):
+            raise ValueError(f"{where}: expected the arrays obs, labels and next_obs, got {sorted(npz.files)}")
         obs = _array(npz, "obs", np.float32, None, where)
         labels = _array(npz, "labels", np.float32, None, where)
+        following = _array(npz, "next_obs", np.float32, None, where) if "next_obs" in npz.files else None
     if obs.ndim != 2 or obs.shape[1] != obs_size or labels.ndim != 2 or len(labels) != len(obs):
         raise ValueError(
             f"{where}: expected obs (m, {obs_size}) and labels (m, actions), got {obs.shape} and {labels.shape}"
         )
+    if following is not None and following.shape != obs.shape:
+        raise ValueError(f"{where}: expected next_obs of obs's shape {obs.shape}, got {following.shape}")
     if not 0 < len(obs) <= MAX_ANCHOR_SAMPLES:
         raise ValueError(f"{where}: expected 1 to {MAX_ANCHOR_SAMPLES} samples, got {len(obs)}")
     _finite(obs, "obs", where)
     _finite(labels, "labels", where)
-    return obs, labels
+    if following is not None:
+        _finite(following, "next_obs", where)
+    return obs, labels, following
 
 
 def check_run_folder(out: Path) -> None:

@@ -208,6 +208,8 @@ class Built:
     anchor_weight: float = 0.0
     #: the best model is chosen within the validation suite's TV(u) budget (``best_within_budget``)
     within_budget: bool = False
+    #: the anchor's smoothness terms (sigma, w) of ``clone_loss`` (``anchor_smoothness``; zeros: none)
+    anchor_terms: tuple[float, float] = (0.0, 0.0)
 
 
 def _positive(params: dict[str, Any], key: str) -> int:
@@ -361,6 +363,9 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         warm,
         float(setting(params, "bc_weight")),
         bool(setting(params, "best_within_budget")),
+        (float(setting(params, "bc_smoothing")), float(setting(params, "bc_temporal")))
+        if setting(params, "anchor_smoothness")
+        else (0.0, 0.0),
     )
 
 
@@ -467,7 +472,7 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
         done, data = built.warm_start(model)
         write_atomic(out / "warm_start.json", json.dumps(done._asdict(), indent=1) + "\n")
         if built.anchor_weight > 0:  # the anchor's samples, for this run and for its resume
-            write_with(out / WARM_DATA, lambda tmp: _save_arrays(tmp, obs=data[0], labels=data[1]))
+            write_with(out / WARM_DATA, lambda tmp: _save_arrays(tmp, obs=data[0], labels=data[1], next_obs=data[2]))
             anchor = data
         print(
             f"warm start: {done.samples} samples of the teacher cloned in {done.seconds:.0f} s (fit MSE "
@@ -480,7 +485,14 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
             from astsmc_train.checkpoints import read_anchor
 
             anchor = read_anchor(out / WARM_DATA, model.observation_space.shape[0])
-        model.set_anchor(*anchor, built.anchor_weight)
+        obs, labels, following = anchor
+        terms = built.anchor_terms
+        if terms[1] > 0 and following is None:
+            raise ValueError(
+                f"teacher anchor file {str(out / WARM_DATA)!r}: no next_obs, which the anchor's temporal term "
+                "(anchor_smoothness with bc_temporal > 0) needs"
+            )
+        model.set_anchor(obs, labels, built.anchor_weight, following if terms[1] > 0 else None, *terms)
     model.learn(
         asked,
         callback=callbacks,

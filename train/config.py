@@ -27,7 +27,9 @@ Keys are of three kinds:
   steps during which the actor is held while the critic learns, default 0) and ``bc_weight``
   (the teacher anchor's weight, default 0: none; :class:`~astsmc_train.algorithms.TeacherAnchorMixin`),
   ``bc_smoothing`` and ``bc_temporal`` (sigma and weight of the fit's spatial and temporal
-  smoothness terms, default 0: none; :func:`~astsmc_train.teacher.fit_actor`).
+  smoothness terms, default 0: none; :func:`~astsmc_train.teacher.fit_actor`) and
+  ``anchor_smoothness`` (the anchor keeps those terms too, default false: the squared error
+  to the labels alone; needs ``bc_weight`` > 0).
 
 Limits (every integer that sizes an allocation or a loop has one, checked before the run's
 folder is created; the error names the key, the limit and the value):
@@ -91,6 +93,7 @@ TEACHER_KEYS = (
     "dagger_rounds",
     "actor_delay",
     "bc_weight",
+    "anchor_smoothness",
     "bc_smoothing",
     "bc_temporal",
 )
@@ -184,6 +187,7 @@ class TrainConfig(StrictModel):
     dagger_rounds: Annotated[int, Field(ge=0, le=10)] = 1
     actor_delay: Annotated[int, Field(ge=0, le=MAX_BUDGET)] = 0
     bc_weight: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
+    anchor_smoothness: bool = False
     bc_smoothing: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] = 0.0
     bc_temporal: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
     best_within_budget: bool = False
@@ -291,3 +295,5 @@ def _check_teacher(config: TrainConfig, params: dict[str, Any], algo: str, where
             f"{where}: teacher: needs a residual on the ASTSMC (base: true) with residual_power 1, "
             f"got base={env.base}, residual_power={env.residual_power}"
         )
+    if config.anchor_smoothness and config.bc_weight <= 0:
+        raise ValueError(f"{where}: anchor_smoothness: true keeps the fit's terms in the anchor, but bc_weight is 0")

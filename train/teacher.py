@@ -47,6 +47,7 @@ from astsmc_gym.policy import BatchedPolicy
 from astsmc_gym.residual import ResidualAgentPolicy, action_channels, adaptation_scale, base_command
 from astsmc_gym.residual_env import ResidualSettings
 from astsmc_gym.suites import TRAIN_SEEDS, check_training_seeds
+from astsmc_train.algorithms import clone_loss
 
 __all__ = ["TEACHERS", "TEACHER_SEEDS", "TeacherLabels", "WarmStart", "fit_actor", "teacher_rollout", "warm_start"]
 
@@ -219,15 +220,11 @@ def fit_actor(
 ) -> float:
     """Fit the SAC actor's deterministic action to ``target`` (m, actions) from ``obs``
     (m, entries) by least squares (Adam, ``epochs`` passes over the data in a seeded order,
-    minibatches of :data:`BATCH`); returns the final mean squared error over all samples.
-
-    Two terms of CAPS (Mysore et al., 2021) keep the clone from chattering, where its fit error
-    would change from one decision to the next:
-
-    * ``smoothing`` sigma > 0, the spatial term mean |pi(o + eps) - pi(o)|^2 with
-      eps ~ N(0, sigma^2) on every (scaled) entry;
-    * ``temporal`` w > 0 with ``next_obs`` (m, entries), the same episode's observation at the
-      next decision: w mean |pi(o') - pi(o)|^2.
+    minibatches of :data:`BATCH`), with the optional smoothness terms of
+    :func:`~astsmc_train.algorithms.clone_loss` (``smoothing`` sigma; ``temporal`` w with
+    ``next_obs`` (m, entries), the same episode's observation at the next decision), which keep
+    the clone from chattering where its fit error would change from one decision to the next;
+    returns the final mean squared error over all samples.
     """
     actor = model.actor
     params = [p for name, p in actor.named_parameters() if not name.startswith("log_std")]
@@ -240,13 +237,8 @@ def fit_actor(
         order = th.as_tensor(rng.permutation(len(x)))
         for start in range(0, len(x), BATCH):
             idx = order[start : start + BATCH]
-            a = actor(x[idx], deterministic=True)
-            loss = th.mean((a - y[idx]) ** 2)
-            if smoothing > 0:
-                eps = th.as_tensor(rng.normal(0.0, smoothing, (len(idx), x.shape[1])), dtype=th.float32)
-                loss = loss + th.mean((actor(x[idx] + eps, deterministic=True) - a) ** 2)
-            if x_next is not None:
-                loss = loss + temporal * th.mean((actor(x_next[idx], deterministic=True) - a) ** 2)
+            following = None if x_next is None else x_next[idx]
+            loss = clone_loss(actor, x[idx], y[idx], rng, smoothing, following, temporal)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -288,11 +280,12 @@ def warm_start(
     initial_std: float | None = None,
     smoothing: float = 0.0,
     temporal: float = 0.0,
-) -> tuple[WarmStart, tuple[np.ndarray, np.ndarray]]:
+) -> tuple[WarmStart, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Clone the teacher into ``model``'s actor (module docstring); member ``member``'s
     episodes are its own (:data:`TEACHER_SEEDS`). Returns the summary and the labelled
-    samples the last fit saw, (observations, actions) as float32 arrays, per joint with
-    ``per_joint`` (an anchor's data: :class:`~astsmc_train.algorithms.TeacherAnchorMixin`).
+    samples the last fit saw, (observations, actions, the next decision's observations) as
+    float32 arrays, per joint with ``per_joint`` (an anchor's data:
+    :class:`~astsmc_train.algorithms.TeacherAnchorMixin`).
     """
     from astsmc_gym.per_joint import JointSharedAgent
 
@@ -336,7 +329,7 @@ def warm_start(
         with th.no_grad():
             model.actor.log_std.weight.zero_()
             model.actor.log_std.bias.fill_(float(np.log(initial_std)))
-    data = (np.asarray(x, dtype=np.float32), np.asarray(y, dtype=np.float32))
+    data = tuple(np.asarray(v, dtype=np.float32) for v in (x, y, x_next))
     summary = WarmStart(
         alone.rms, clone.rms, alone.tv, clone.tv, base.rms, base.tv, rounds, mse, len(x), time.perf_counter() - t0
     )
