@@ -44,7 +44,9 @@ Num    entry (per joint i = 1..3)                  unit            divided by
 With ``observer=True`` the agent also gets what a memoryless policy cannot compute from one
 observation (39 entries in all):
 
-* the error's leaky integral I[k] = lambda I[k-1] + dt e[k-1], lambda = exp(-dt / 1 s), over
+* the error's leaky integral I[k] = lambda I[k-1] + dt e[k-1], lambda = exp(-dt / T_I) with
+  T_I = ``error_leak_s`` (default 1 s; a long one, 1000 s say, is the plain integral of a
+  10 s episode, the state of a PID's I term), over
   the observations the controller acted on: integral action, so the agent can remove a steady
   offset itself (e from the observation, noise included);
 * a disturbance observer over the last decision's window of m periods,
@@ -88,6 +90,7 @@ from astsmc_gym.policy import BatchedPolicy, Observation, split_observation
 
 __all__ = [
     "DECISION_PERIOD",
+    "ERROR_LEAK_S",
     "OBSERVER_OBS_SIZE",
     "RESIDUAL_LIMIT",
     "RESIDUAL_OBS_SIZE",
@@ -247,10 +250,14 @@ class ObserverMemory(NamedTuple):
             mine[rows] = theirs
 
 
-def observer_period(mem: ObserverMemory, obs: Observation, command: np.ndarray, dt: float) -> ObserverMemory:
-    """The memory after one control period that started at ``obs`` under ``command`` [V]."""
+def observer_period(
+    mem: ObserverMemory, obs: Observation, command: np.ndarray, dt: float, leak_s: float = ERROR_LEAK_S
+) -> ObserverMemory:
+    """The memory after one control period that started at ``obs`` under ``command`` [V], the
+    integral's leak time constant ``leak_s`` [s].
+    """
     e = obs.theta_ref - obs.theta
-    leak = np.exp(-dt / ERROR_LEAK_S)
+    leak = np.exp(-dt / leak_s)
     model = A * command + B_NOMINAL * obs.theta_d + C * obs.theta
     return ObserverMemory(leak * mem.integral + dt * e, mem.model_sum + model, mem.rate0, mem.periods + 1.0)
 
@@ -289,6 +296,7 @@ class ResidualBatch:
         error_l1_weight: weight w of the reward's optional L1 term (module docstring).
         adaptation_range: R of the adaptation channel (module docstring); 1: no channel.
         command_rate_penalty: weight of the penalty on the whole command's change (module docstring).
+        error_leak_s: time constant [s] of the ``observer``'s leaky integral of the error.
         base_factory: builds the controller underneath (:class:`BaseController`), called
             with ``(dt, base_kappa)``; required even with ``base=False``, whose features
             still use its slope and initial state.
@@ -310,9 +318,11 @@ class ResidualBatch:
         error_l1_weight: float = 0.0,
         adaptation_range: float = 1.0,
         command_rate_penalty: float = 0.0,
+        error_leak_s: float = ERROR_LEAK_S,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
+        self.leak_s = float(error_leak_s)
         self.command_rate_penalty = float(command_rate_penalty)
         self._u_sent = np.zeros((n, N_JOINTS))  # the last applied command [V]
         self._sent_any = np.zeros(n, dtype=bool)  # whether the episode has applied one
@@ -422,7 +432,7 @@ class ResidualBatch:
             u_base, state = base_command(self.controller, parts, state, scale)
             command = u_base + residual
             if mem is not None:
-                mem = observer_period(mem, parts, command, self.dt)
+                mem = observer_period(mem, parts, command, self.dt, self.leak_s)
             # the command as a policy of the base env sends it: float32 (so the two agree bit for bit)
             res = self.arm.step(command.astype(np.float32))
             u_trace[:, k] = res.u
@@ -494,9 +504,11 @@ class ResidualAgentPolicy(BatchedPolicy):
         residual_power: float = 1.0,
         observer: bool = False,
         adaptation_range: float = 1.0,
+        error_leak_s: float = ERROR_LEAK_S,
         base_factory: BaseFactory | None = None,
     ) -> None:
         super().__init__(dt=dt)
+        self.leak_s = float(error_leak_s)
         self.adaptation_range = float(adaptation_range)
         self.channels = action_channels(self.adaptation_range)
         self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
@@ -526,6 +538,7 @@ class ResidualAgentPolicy(BatchedPolicy):
             "residual_power": settings.residual_power,
             "observer": settings.observer,
             "adaptation_range": settings.adaptation_range,
+            "error_leak_s": settings.error_leak_s,
         }
 
     def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
@@ -561,4 +574,4 @@ class ResidualAgentPolicy(BatchedPolicy):
         u = u_base + residual
         self.last = {"u": u, "u_base": u_base, "residual": residual}
         own = (z, b_hat, u_base, a_held, count + 1)
-        return u, own + (tuple(observer_period(mem, obs, u, self.dt)) if mem is not None else ())
+        return u, own + (tuple(observer_period(mem, obs, u, self.dt, self.leak_s)) if mem is not None else ())

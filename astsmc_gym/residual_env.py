@@ -24,6 +24,8 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
 * ``command_rate_penalty``: weight w_u >= 0 of the penalty on the whole applied command's change,
   w_u mean_i sum_k |u_i[k] - u_i[k-1]| / residual_limit per decision (default 0; TV(u)'s share
   that the residual's own rate penalty does not see);
+* ``error_leak_s``: time constant T_I [s] of the ``observer``'s leaky integral of the error,
+  in (0, 1e6] (default 1; needs ``observer``);
 * ``base_factory``: builds the controller underneath (:class:`~astsmc_gym.residual.BaseController`),
   called with ``(dt, base_kappa)``. This package holds no controller: the registered
   ``ThreeDofArmResidual-v0`` injects the paper's ASTSMC through its entry point in
@@ -48,6 +50,7 @@ from astsmc_gym.env import ThreeDofArmEnv
 from astsmc_gym.params import DT, N_JOINTS, U_MAX
 from astsmc_gym.residual import (
     DECISION_PERIOD,
+    ERROR_LEAK_S,
     FEATURE_CLIP,
     OBSERVER_OBS_SIZE,
     RESIDUAL_OBS_SIZE,
@@ -76,6 +79,7 @@ class ResidualSettings(NamedTuple):
     error_l1_weight: float = 0.0  #: weight of the reward's L1 term on the error
     adaptation_range: float = 1.0  #: R of the adaptation channel, kappa R^min(b, 0) (1: no channel)
     command_rate_penalty: float = 0.0  #: weight of the penalty on sum_k |u[k] - u[k-1]| / residual_limit
+    error_leak_s: float = ERROR_LEAK_S  #: time constant of the observer's leaky integral of the error [s]
 
     @property
     def obs_size(self) -> int:
@@ -97,6 +101,7 @@ _MAX_SETTING = {
     "base_kappa": 1e3,
     "command_rate_penalty": 1e6,
 }
+MAX_LEAK_S = 1e6  #: the longest leak of the observer's integral [s]: 1e5 episodes of 10 s
 MAX_ADAPTATION_RANGE = 1e12  #: R beyond which kappa / R is below 1e-12 of kappa: off in all but name
 
 
@@ -122,6 +127,7 @@ def residual_settings(
     error_l1_weight: Any = 0.0,
     adaptation_range: Any = 1.0,
     command_rate_penalty: Any = 0.0,
+    error_leak_s: Any = ERROR_LEAK_S,
 ) -> ResidualSettings:
     """The residual env's own arguments (module docstring), checked.
 
@@ -156,6 +162,10 @@ def residual_settings(
         raise ValueError(
             f"adaptation_range: {adaptation_range!r} scales the base's adaptation, but base is False (no base runs)"
         )
+    if not (_is_real(error_leak_s) and 0 < float(error_leak_s) <= MAX_LEAK_S):
+        raise ValueError(f"error_leak_s: expected a time constant in (0, {MAX_LEAK_S:g}] s, got {error_leak_s!r}")
+    if float(error_leak_s) != ERROR_LEAK_S and not observer:
+        raise ValueError(f"error_leak_s: {error_leak_s!r} s sets the observer's integral, but observer is False")
     kappa = None if base_kappa is None else float(base_kappa)
     return ResidualSettings(
         int(decision_period),
@@ -168,6 +178,7 @@ def residual_settings(
         float(error_l1_weight),
         float(adaptation_range),
         float(command_rate_penalty),
+        float(error_leak_s),
     )
 
 
@@ -223,6 +234,7 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         error_l1_weight: float = 0.0,
         adaptation_range: float = 1.0,
         command_rate_penalty: float = 0.0,
+        error_leak_s: float = ERROR_LEAK_S,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())
@@ -254,6 +266,7 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         error_l1_weight: float = 0.0,
         adaptation_range: float = 1.0,
         command_rate_penalty: float = 0.0,
+        error_leak_s: float = ERROR_LEAK_S,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())

@@ -106,16 +106,20 @@ def test_the_agent_with_a_power_map_acts_on_the_base_env_as_in_the_residual_env(
     assert not np.array_equal(u, rollout(linear, "randomized", [4]).u)  # the power reached the command
 
 
-def test_the_agent_with_the_observer_acts_on_the_base_env_as_in_the_residual_env():
+@pytest.mark.parametrize("leak", [1.0, 1000.0])
+def test_the_agent_with_the_observer_acts_on_the_base_env_as_in_the_residual_env(leak):
     agent = LinearAgent(seed=2, size=OBSERVER_OBS_SIZE)
-    env = gym.make(RID, scenario="randomized", observer=True, obs_noise=(0.01, 0.5))
+    env = gym.make(RID, scenario="randomized", observer=True, obs_noise=(0.01, 0.5), error_leak_s=leak)
     assert env.observation_space.shape == (OBSERVER_OBS_SIZE,)
     err, u = episode_traces(env, seed=8, agent=agent)
     assert err.shape == (1, 10_000, 3)
-    policy = ResidualAgentPolicy(agent, observer=True, base_factory=astsmc_base)
+    policy = ResidualAgentPolicy(agent, observer=True, error_leak_s=leak, base_factory=astsmc_base)
     via_base = rollout(policy, "randomized", [8], obs_noise=(0.01, 0.5))
     np.testing.assert_array_equal(err, via_base.error)
     np.testing.assert_array_equal(u, via_base.u)
+    if leak != 1.0:  # the leak reached the observation
+        assert not np.array_equal(u, episode_traces(gym.make(RID, observer=True, obs_noise=(0.01, 0.5)), 8, agent)[1])
+        return
     blind = LinearAgent(seed=2, size=OBSERVER_OBS_SIZE)
     blind.w[:, RESIDUAL_OBS_SIZE:] = 0.0  # the same agent without the observer's entries
     padded = type("Padded", (), {"predict": lambda _, x, **k: blind.predict(np.pad(x, ((0, 0), (0, 6))))})()
@@ -124,21 +128,22 @@ def test_the_agent_with_the_observer_acts_on_the_base_env_as_in_the_residual_env
     )
 
 
-def observer_batch(scenario: str, seed: int) -> tuple[ResidualBatch, np.ndarray]:
+def observer_batch(scenario: str, seed: int, leak_s: float = 1.0) -> tuple[ResidualBatch, np.ndarray]:
     from astsmc_gym.scenarios import get_scenario
 
-    batch = ResidualBatch(1, 1e-3, 10.0, (0.0, 0.0), observer=True, base_factory=astsmc_base)
+    batch = ResidualBatch(1, 1e-3, 10.0, (0.0, 0.0), observer=True, error_leak_s=leak_s, base_factory=astsmc_base)
     episode = get_scenario(scenario).sample(np.random.default_rng(seed), 1e-3)
     feats, _ = batch.load(np.array([0]), [episode], [0], [10_000])
     return batch, feats
 
 
-def test_observer_integrates_the_error_leakily():
-    batch, feats = observer_batch("randomized", 5)
+@pytest.mark.parametrize("leak_s", [1.0, 0.05, 1e6])
+def test_observer_integrates_the_error_leakily(leak_s):
+    batch, feats = observer_batch("randomized", 5, leak_s)
     assert feats.shape == (1, OBSERVER_OBS_SIZE)
     assert feats[0, RESIDUAL_OBS_SIZE:].tolist() == [0.0] * 6  # nothing seen yet
     errors = [batch.step(np.full((1, 3), 0.2)).extra["error_trace"][0] for _ in range(50)]
-    leak, integral = np.exp(-1e-3 / 1.0), np.zeros(3)  # 1 s time constant
+    leak, integral = np.exp(-1e-3 / leak_s), np.zeros(3)  # the time constant [s]
     for e in np.concatenate(errors):  # each error held over its 1 ms period [deg s]
         integral = leak * integral + 1e-3 * e
     assert np.abs(integral).min() > 0.05
@@ -350,6 +355,10 @@ def test_vector_env_equals_scalar_env_and_counts_decisions():
         ({"command_rate_penalty": -0.1}, "command_rate_penalty"),
         ({"command_rate_penalty": float("inf")}, "command_rate_penalty"),
         ({"command_rate_penalty": True}, "command_rate_penalty"),
+        ({"observer": True, "error_leak_s": 0.0}, "error_leak_s: expected a time constant in"),
+        ({"observer": True, "error_leak_s": float("nan")}, "error_leak_s"),
+        ({"observer": True, "error_leak_s": 1e7}, "error_leak_s"),
+        ({"error_leak_s": 5.0}, "error_leak_s: 5.0 s sets the observer's integral, but observer is False"),
         ({"rate_penalty": float("nan")}, "rate_penalty"),
         ({"base_kappa": -2.0}, "base_kappa"),
         ({"base_kappa": "fast"}, "base_kappa"),

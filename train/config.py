@@ -141,6 +141,7 @@ class ResidualEnvKwargs(StrictModel):
     error_l1_weight: NonNegative = 0.0
     adaptation_range: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
     command_rate_penalty: NonNegative = 0.0
+    error_leak_s: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)] = 1.0
 
 
 class NetArch(StrictModel):
