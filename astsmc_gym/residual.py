@@ -342,6 +342,9 @@ class ResidualBatch:
         self._a_prev = np.zeros((n, N_JOINTS))
         #: also put each joint's share of the reward in ``extra["joint_reward"]`` (n, 3)
         self.joint_rewards = False
+        #: also put the reward's terms in ``extra``: ``reward_error``, ``reward_l1``,
+        #: ``reward_rate`` and ``reward_command``, arrays (n,) that add up to the reward
+        self.reward_terms = False
 
     # the parts of ArmBatch's interface the envs use
     @property
@@ -423,6 +426,7 @@ class ResidualBatch:
         obs, state, u_base, mem = self._obs, self._state, self._u_prev, self._mem
         joint = np.zeros((n, N_JOINTS)) if self.joint_rewards else None
         l1 = self.error_l1_weight
+        l1_sum = np.zeros(n) if self.reward_terms else None  # the L1 term's share of ``reward``
         u_sent, sent_any = self._u_sent, self._sent_any
         moved = np.zeros((n, N_JOINTS))  # sum_k |u[k] - u[k-1]| over the decision's live periods [V]
         res = None
@@ -444,6 +448,8 @@ class ResidualBatch:
                 l1_term = -l1 * np.abs(res.error) / REWARD_SCALE_DEG  # (n, 3), joint i's share
                 step_reward = step_reward + l1_term.mean(axis=1)
             reward += np.where(alive, step_reward, 0.0)
+            if l1_sum is not None and l1:
+                l1_sum += np.where(alive, l1_term.mean(axis=1), 0.0)
             if joint is not None:
                 per = -((res.error / REWARD_SCALE_DEG) ** 2)  # joint i's term of res.reward, times 3
                 if l1:
@@ -453,6 +459,8 @@ class ResidualBatch:
             if newly.any():  # the error's penalty held for the rest of the episode, as the metric holds it
                 remaining = (self.arm.limit - self.arm.steps_done()).clip(0)
                 reward += np.where(newly, step_reward * remaining, 0.0)
+                if l1_sum is not None and l1:
+                    l1_sum += np.where(newly, l1_term.mean(axis=1) * remaining, 0.0)
                 if joint is not None:
                     joint += np.where(newly[:, None], per * remaining[:, None], 0.0)
                 failed |= newly
@@ -462,12 +470,22 @@ class ResidualBatch:
         change = np.abs(shaped - shape_action(self._a_prev, self.power))
         self._a_prev = a
         joint_penalty = self.rate_penalty * change
+        terms = None
+        if l1_sum is not None:  # before ``reward`` becomes the decision's
+            terms = {
+                "error": (reward - l1_sum) / p,
+                "l1": l1_sum / p,
+                "rate": -self.rate_penalty * np.mean(change, axis=1),
+                "command": -self.command_rate_penalty * np.mean(moved, axis=1) / self.limit_v,
+            }
         if self.command_rate_penalty:
             joint_penalty = joint_penalty + self.command_rate_penalty * moved / self.limit_v
             reward = reward / p - np.mean(joint_penalty, axis=1)
         else:  # the expression of the runs before the command term, bit for bit
             reward = reward / p - self.rate_penalty * np.mean(change, axis=1)
         extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
+        if terms is not None:
+            extra.update({f"reward_{k}": v for k, v in terms.items()})
         if scale is not None:
             extra["kappa_scale"] = scale
         if joint is not None:

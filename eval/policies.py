@@ -62,6 +62,7 @@ __all__ = [
     "BUILTIN",
     "agent_policy",
     "load_residual_agent",
+    "load_residual_member",
     "make_policy",
     "needs_rl",
     "policy_label",
@@ -284,10 +285,10 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     """
     manifest = manifest_path(path)
     if manifest is None:
-        agent, settings, per_joint = _load_member(Path(path))
+        agent, settings, per_joint = load_residual_member(Path(path))
         return agent_policy(agent, settings, dt, per_joint)
     files = read_manifest(manifest)
-    members = [_load_member(p) for p in files]
+    members = [load_residual_member(p) for p in files]
     _, first, per_joint = members[0]
     theirs = {**first._asdict(), "per_joint": per_joint}
     for p, (_, settings, joint) in zip(files, members, strict=True):
@@ -300,7 +301,7 @@ def load_residual_agent(path: str | Path, dt: float = DT) -> Any:
     return agent_policy(agent, first, dt, per_joint)
 
 
-def _load_member(p: Path) -> tuple[Any, Any, bool]:
+def load_residual_member(p: Path) -> tuple[Any, Any, bool]:
     """One trained residual model: (the SB3 model, its residual settings, whether it is a
     per-joint policy), its settings from :func:`_model_config`.
     """

@@ -21,6 +21,7 @@ from astsmc_gym.residual import (
     ResidualBatch,
     residual_features,
 )
+from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
 
 RID = astsmc_gym.RESIDUAL_ENV_ID
 
@@ -253,6 +254,34 @@ def test_the_command_term_charges_the_whole_commands_total_variation_as_the_metr
     # decision by decision: the step from the last decision's final period counts in the next
     moved = np.abs(np.diff(u0, axis=0, prepend=u0[:1])).reshape(-1, 10, 3).sum(axis=1).mean(axis=1)
     np.testing.assert_allclose(per_decision, w / limit * moved, rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.parametrize("scenario", ["realistic", "paper-nominal"])
+def test_the_reward_terms_add_up_to_the_reward_and_asking_for_them_changes_nothing(scenario):
+    """On paper-nominal the pure-RL push fails the episode: the held error is in the terms too."""
+    kwargs = {"rate_penalty": 2.0, "error_l1_weight": 0.3, "command_rate_penalty": 0.5, "residual_limit": 10.0}
+    if scenario == "paper-nominal":
+        kwargs["base"] = False
+    out = []
+    for terms in (False, True):
+        env = ThreeDofArmResidualVectorEnv(num_envs=3, scenario=scenario, base_factory=astsmc_base, **kwargs)
+        env._batch.reward_terms = terms
+        env.reset(seed=[4, 5, 6])
+        rng = np.random.default_rng(2)
+        steps = []
+        for _ in range(400 if scenario == "paper-nominal" else 40):
+            push = np.ones((3, 3)) if scenario == "paper-nominal" else rng.uniform(-1, 1, (3, 3))
+            _, r, term, _, info = env.step(push.astype(np.float32))
+            steps.append((r.copy(), {k: info[k].copy() for k in info if k.startswith("reward_")}, term.copy()))
+        out.append(steps)
+    failed = False
+    for (r0, none, _), (r1, parts, term) in zip(*out, strict=True):
+        np.testing.assert_array_equal(r0, r1)
+        assert not none and sorted(parts) == ["reward_command", "reward_error", "reward_l1", "reward_rate"]
+        np.testing.assert_allclose(sum(parts.values()), r1, rtol=1e-12, atol=1e-15)
+        assert (parts["reward_command"] <= 0).all() and (parts["reward_l1"] <= 0).all()
+        failed |= bool(term.any())
+    assert failed == (scenario == "paper-nominal")
 
 
 def test_a_zero_command_term_is_the_reward_without_it_bit_for_bit():

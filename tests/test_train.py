@@ -541,3 +541,25 @@ def test_a_run_with_best_within_budget_keeps_the_best_point_by_that_rule(tmp_pat
     ranked = inside or state["curve"]
     assert state["best"] == min(ranked, key=lambda p: p["rms_deg"])
     assert yaml.safe_load((out / "config.yml").read_text())["best_within_budget"] is True
+
+
+def test_reward_terms_splits_a_models_reward_and_its_error_term_is_the_metrics_square(capsys):
+    from astsmc_eval.analysis import reward_terms as tool
+    from astsmc_eval.policies import shipped_dir
+
+    model = shipped_dir() / "residual-sac" / "seed_0" / "model.zip"
+    t = tool.reward_terms(model, "realistic-validation", 2)
+    assert t.decisions == 2 * 2000 and t.weights["rate"] == 8.0 and t.weights["command"] == 0.0
+    assert sum(t.means.values()) == pytest.approx(t.reward, rel=1e-12)
+    assert t.means["command"] == 0.0 and t.means["rate"] < 0 and t.means["l1"] < 0
+    suite = load_suite(SUITE_DIR / "realistic-validation.yaml").head(2)
+    r = rollout(load_residual_agent(model), suite.scenario, suite.seeds, **suite.env_settings)
+    assert not r.failed.any()
+    # the env's error term uses each period's error after the period, the rollout's before it
+    assert t.means["error"] == pytest.approx(-np.mean((r.error / 10.0) ** 2), rel=1e-3)
+    assert tool.main([str(model), "--episodes", "2"]) == 0
+    rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()[2:]}
+    assert float(rows["reward"][1]) == pytest.approx(t.reward, abs=5e-6)
+    assert float(rows["rate"][2]) == pytest.approx(t.means["rate"], abs=5e-6)
+    assert tool.main(["nowhere.zip"]) == 2
+    assert "nowhere.zip" in capsys.readouterr().err

@@ -24,6 +24,10 @@ TOOLS = {
         "astsmc_eval.analysis.error_profile",
         "where the mean-square error comes from, by time since a step",
     ),
+    "reward-terms": (
+        "astsmc_eval.analysis.reward_terms",
+        "each term of a residual agent's reward, per decision, on a suite",
+    ),
     "residual-probe": ("astsmc_eval.analysis.residual_probe", "hand-written residuals on ASTSMC (bang-off, oracle)"),
     "training-figures": (
         "astsmc_eval.analysis.training_figures",

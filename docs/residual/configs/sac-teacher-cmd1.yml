@@ -1,6 +1,7 @@
 # A dated experiment of 2026-12-21 (docs/experiments.md, "The whole command's rate"):
-# sac-teacher-smooth1000.yml with the whole command's rate penalty at 0.1 (not 1.0).
-#   astsmc-train --algo sac --config docs/residual/configs/sac-teacher-smooth1000-w01.yml --seed 0 --threads 1 --out runs/teacher-smooth1000-w01
+# sac-teacher-smooth1000.yml without the residual's rate penalty (rate_penalty: 0, not 8: on the
+# clone it was 1.3 times the two error terms together) and the whole command's at 1.0.
+#   astsmc-train --algo sac --config docs/residual/configs/sac-teacher-cmd1.yml --seed 0 --threads 1 --out runs/teacher-cmd1
 #
 n_timesteps: 3600000
 learning_rate: lin_0.00003
@@ -8,12 +9,12 @@ target_entropy: -6.0
 ent_coef: auto_0.001
 env_kwargs:
   residual_limit: 10.0
-  rate_penalty: 8.0
+  rate_penalty: 0.0
   decision_period: 5
   error_l1_weight: 0.3
   observer: true
   adaptation_range: 100000000.0
-  command_rate_penalty: 0.1
+  command_rate_penalty: 1.0
 per_joint: true
 joint_weights: null
 initial_adaptation: -0.5

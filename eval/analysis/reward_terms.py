@@ -1,0 +1,108 @@
+"""What a residual agent's reward is made of: each term's mean per decision on a suite's episodes.
+
+The reward of ``ThreeDofArmResidual-v0`` (:mod:`astsmc_gym.residual`) is the sum of an error
+term -mean (e / 10 deg)^2, the optional L1 term, the residual's rate penalty and the whole
+command's rate penalty, each weighted by the model's own ``env_kwargs``. This tool runs a
+trained model (``astsmc-train``'s ``model.zip``, ``best_model.zip`` or a checkpoint) in its
+residual env, with the settings it was trained with, on the first episodes of a suite
+(validation by default), and prints the mean of each term over the decisions, its share of
+the penalties' and error terms' total, and the reward. Use it to see whether the weights make
+the agent trade what the metric counts (the error) for what it does not.
+
+Run: ``astsmc-analysis reward-terms runs/x/best_model.zip [--suite realistic-validation] [--episodes 16]``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from astsmc_baselines.residual import astsmc_base
+from astsmc_eval.cli import Parser, positive_int, run
+from astsmc_eval.policies import load_residual_member
+from astsmc_gym.params import N_JOINTS
+from astsmc_gym.per_joint import JointSharedAgent
+from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
+from astsmc_gym.suites import get_suite
+
+__all__ = ["TERMS", "Terms", "main", "reward_terms"]
+
+TERMS = ("error", "l1", "rate", "command")  #: the reward's terms, as the env names them
+
+
+class Terms(NamedTuple):
+    """Mean per decision over the episodes' decisions of each term (:data:`TERMS`) and of the
+    reward, the decisions counted, and the weights the model was trained with.
+    """
+
+    means: dict[str, float]
+    reward: float
+    decisions: int
+    weights: dict[str, float]
+
+
+def reward_terms(model_path: str | Path, suite: str, episodes: int) -> Terms:
+    """Run the model at ``model_path`` in its residual env on the first ``episodes`` of
+    ``suite`` (its scenario and sensing) until every episode has ended.
+
+    Raises:
+        ValueError: for a model file or config that does not load (one line).
+    """
+    agent, settings, per_joint = load_residual_member(Path(model_path))
+    if per_joint:
+        agent = JointSharedAgent(agent, settings.action_size // N_JOINTS)
+    s = get_suite(suite).head(episodes)
+    env = ThreeDofArmResidualVectorEnv(
+        num_envs=s.episodes, scenario=s.scenario, base_factory=astsmc_base, **s.env_settings, **settings._asdict()
+    )
+    env._batch.reward_terms = True
+    obs, _ = env.reset(seed=list(s.seeds))
+    sums = dict.fromkeys(TERMS, 0.0)
+    total, count = 0.0, 0
+    live = np.ones(s.episodes, dtype=bool)
+    while live.any():
+        action, _ = agent.predict(obs, deterministic=True)
+        obs, reward, term, trunc, info = env.step(np.asarray(action, dtype=np.float32))
+        for k in TERMS:
+            sums[k] += float(info[f"reward_{k}"][live].sum())
+        total += float(reward[live].sum())
+        count += int(live.sum())
+        live &= ~(term | trunc)  # a row that ended is not counted again after its autoreset
+    weights = {
+        "error": 1.0,
+        "l1": settings.error_l1_weight,
+        "rate": settings.rate_penalty,
+        "command": settings.command_rate_penalty,
+    }
+    return Terms({k: v / count for k, v in sums.items()}, total / count, count, weights)
+
+
+PROG = "astsmc-analysis reward-terms"
+
+
+def parser() -> Parser:
+    """The tool's command line."""
+    p = Parser(prog=PROG, description=__doc__.splitlines()[0])
+    p.add_argument("model", help="a residual model saved by astsmc-train (its config.yml beside it)")
+    p.add_argument("--suite", default="realistic-validation", help="suite name or file (default realistic-validation)")
+    p.add_argument("--episodes", type=positive_int, default=16, help="the suite's first N episodes (default 16)")
+    return p
+
+
+def body(args: Any) -> int:
+    """Print the table."""
+    t = reward_terms(args.model, args.suite, args.episodes)
+    scale = sum(abs(v) for v in t.means.values()) or 1.0
+    print(f"reward terms of {args.model} on {args.suite} ({args.episodes} episodes, {t.decisions} decisions)")
+    print(f"{'term':<8} {'weight':>8} {'mean per decision':>18} {'share':>7}")
+    for k in TERMS:
+        print(f"{k:<8} {t.weights[k]:>8g} {t.means[k]:>18.5f} {abs(t.means[k]) / scale:>7.1%}")
+    print(f"{'reward':<8} {'':>8} {t.reward:>18.5f}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``astsmc-analysis reward-terms``; returns the exit status (:mod:`astsmc_eval.cli`)."""
+    return run(PROG, parser(), body, argv)
