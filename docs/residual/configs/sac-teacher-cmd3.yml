@@ -1,6 +1,7 @@
 # A dated experiment of 2026-12-21 (docs/experiments.md, "The whole command's rate"):
-# sac-teacher-smooth1000.yml without the residual's rate penalty (rate_penalty: 0, not 8: on the
-# clone it was 1.3 times the two error terms together) and the whole command's at 3.0.
+# sac-teacher-smooth1000.yml without the residual's rate penalty (rate_penalty: 0, not 8: on the clone
+# it was 2.1 times the two error terms together, docs/residual/runs/2026-12-21/reward-terms-clone.txt)
+# and the whole command's at 3.0.
 #   astsmc-train --algo sac --config docs/residual/configs/sac-teacher-cmd3.yml --seed 0 --threads 1 --out runs/teacher-cmd3
 #
 n_timesteps: 3600000
