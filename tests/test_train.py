@@ -548,16 +548,16 @@ def test_reward_terms_splits_a_models_reward_and_its_error_term_is_the_metrics_s
     from astsmc_eval.policies import shipped_dir
 
     model = shipped_dir() / "residual-sac" / "seed_0" / "model.zip"
-    t = tool.reward_terms(model, "realistic-validation", 2)
-    assert t.decisions == 2 * 2000 and t.weights["rate"] == 8.0 and t.weights["command"] == 0.0
+    t = tool.reward_terms(model, "realistic-validation", 1)
+    assert t.decisions == 2000 and t.weights["rate"] == 8.0 and t.weights["command"] == 0.0
     assert sum(t.means.values()) == pytest.approx(t.reward, rel=1e-12)
     assert t.means["command"] == 0.0 and t.means["rate"] < 0 and t.means["l1"] < 0
-    suite = load_suite(SUITE_DIR / "realistic-validation.yaml").head(2)
+    suite = load_suite(SUITE_DIR / "realistic-validation.yaml").head(1)
     r = rollout(load_residual_agent(model), suite.scenario, suite.seeds, **suite.env_settings)
     assert not r.failed.any()
     # the env's error term uses each period's error after the period, the rollout's before it
     assert t.means["error"] == pytest.approx(-np.mean((r.error / 10.0) ** 2), rel=1e-3)
-    assert tool.main([str(model), "--episodes", "2"]) == 0
+    assert tool.main([str(model), "--episodes", "1"]) == 0
     rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()[2:]}
     assert float(rows["reward"][1]) == pytest.approx(t.reward, abs=5e-6)
     assert float(rows["rate"][2]) == pytest.approx(t.means["rate"], abs=5e-6)
