@@ -191,10 +191,13 @@ def test_the_shipped_teacher_config_builds_a_warm_started_sac(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_path, capsys):
+@pytest.mark.parametrize("smooth", [False, True])
+def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_path, capsys, smooth):
     """A tiny run from sac-teacher.yml with the anchor: the clone's first validation point is
     far below ASTSMC's, and a run killed after its first checkpoint resumes (without a second
     warm start, the anchor read back from its file) to the uninterrupted run's end bit for bit.
+    With the smooth anchor (its temporal term), an anchor file without next_obs (written before
+    it had one) is a one-line error on resume.
     """
     import yaml
     from test_train import assert_same_run, killed_after, sidecars
@@ -208,6 +211,7 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
         **{"n_envs": 4, "batch_size": 64, "policy_kwargs": {"net_arch": [64, 64]}, "eval_episodes": 2},
         **{"teacher_episodes": 4, "bc_epochs": 10, "dagger_rounds": 0, "actor_delay": 240, "bc_weight": 1.0},
         **{"learning_starts": 0, "eval_freq": 240, "checkpoint_freq": 240},
+        **({"anchor_smoothness": True, "bc_temporal": 10.0} if smooth else {}),
     }
     cfg = tmp_path / "c.yml"
     cfg.write_text(yaml.safe_dump(tiny))
@@ -226,6 +230,17 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
     assert "resuming from model_240_steps" in err and "warm start" not in err
     assert sidecars(b / "checkpoints")[-1] == 720
     assert_same_run(a, b)
+    if smooth:
+        c = killed_after(a, 240, tmp_path / "c")
+        with np.load(c / "warm_start_data.npz") as npz:
+            old = {k: npz[k] for k in ("obs", "labels")}
+        with open(c / "warm_start_data.npz", "wb") as f:
+            np.savez(f, **old)
+        before = {p.relative_to(c): p.read_bytes() for p in c.rglob("*") if p.is_file()}
+        assert main(["--out", str(c), "--resume", "--no-progress"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "no next_obs" in err[0] and "warm_start_data.npz" in err[0]
+        assert {p.relative_to(c): p.read_bytes() for p in c.rglob("*") if p.is_file()} == before  # nothing lost
 
 
 def test_the_anchor_pulls_the_actor_to_the_labels_after_the_delay_only():

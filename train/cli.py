@@ -397,10 +397,12 @@ def train(args: argparse.Namespace, command: str) -> Path:
             if ckpt is None:
                 print("no complete checkpoint to resume from: starting this run from scratch", file=sys.stderr)
                 start_over(out, out / "checkpoints")
-            else:
+                anchor = None
+            else:  # the anchor's samples are checked before the rewind changes the folder
+                anchor = _resumed_anchor(out, built, model.observation_space.shape[0])
                 rewind(out, ckpt, state)
                 print(f"resuming from {ckpt.name} at {model.num_timesteps} steps", file=sys.stderr)
-            _learn(args, out, built, model, resumed=ckpt is not None)
+            _learn(args, out, built, model, resumed=ckpt is not None, anchor=anchor)
         return out
     params = resolve_params(args)
     built = build(args, params, out)  # the config in full, before the folder exists
@@ -438,9 +440,31 @@ def _resumed_params(args: argparse.Namespace, out: Path) -> dict[str, Any]:
     return check_params(params, str(args.algo), f"config file {str(path)!r}")
 
 
-def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resumed: bool) -> None:
+def _resumed_anchor(out: Path, built: Built, obs_size: int) -> tuple[Any, Any, Any] | None:
+    """The teacher anchor's samples a resumed run reads back from its folder (None without an
+    anchor), checked: an anchor with the temporal term needs the file's ``next_obs``.
+
+    Raises:
+        ValueError: one line naming the file (:func:`~astsmc_train.checkpoints.read_anchor`).
+    """
+    if built.anchor_weight <= 0:
+        return None
+    from astsmc_train.checkpoints import read_anchor
+
+    obs, labels, following = read_anchor(out / WARM_DATA, obs_size)
+    if built.anchor_terms[1] > 0 and following is None:
+        raise ValueError(
+            f"teacher anchor file {str(out / WARM_DATA)!r}: no next_obs, which the anchor's temporal term "
+            "(anchor_smoothness with bc_temporal > 0) needs"
+        )
+    return obs, labels, following
+
+
+def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resumed: bool, anchor: Any = None) -> None:
     """Train ``model`` up to the run's budget with validation and checkpoints; write
     ``final_model.zip`` and report the agent steps it ran (as ``model.num_timesteps`` counts).
+    ``anchor``: a resumed run's anchor samples (:func:`_resumed_anchor`); a fresh run's come
+    from its warm start.
     """
     from stable_baselines3.common.callbacks import CallbackList
 
@@ -467,7 +491,6 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
     start = int(model.num_timesteps)
     asked = max(0, built.total - start)
     t0 = time.perf_counter()
-    anchor = None
     if built.warm_start is not None and not resumed:
         done, data = built.warm_start(model)
         write_atomic(out / "warm_start.json", json.dumps(done._asdict(), indent=1) + "\n")
@@ -481,17 +504,10 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
             file=sys.stderr,
         )
     if built.anchor_weight > 0:
-        if anchor is None:  # a resumed run: the samples its warm start kept
-            from astsmc_train.checkpoints import read_anchor
-
-            anchor = read_anchor(out / WARM_DATA, model.observation_space.shape[0])
+        if anchor is None:
+            raise ValueError("bc_weight: the anchor has no samples (no warm start ran, and no resume read them)")
         obs, labels, following = anchor
         terms = built.anchor_terms
-        if terms[1] > 0 and following is None:
-            raise ValueError(
-                f"teacher anchor file {str(out / WARM_DATA)!r}: no next_obs, which the anchor's temporal term "
-                "(anchor_smoothness with bc_temporal > 0) needs"
-            )
         model.set_anchor(obs, labels, built.anchor_weight, following if terms[1] > 0 else None, *terms)
     model.learn(
         asked,
