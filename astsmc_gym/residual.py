@@ -94,6 +94,7 @@ __all__ = [
     "OBSERVER_OBS_SIZE",
     "RESIDUAL_LIMIT",
     "RESIDUAL_OBS_SIZE",
+    "REWARD_TERMS",
     "BaseController",
     "BaseFactory",
     "ObserverMemory",
@@ -117,6 +118,8 @@ RESIDUAL_OBS_SIZE = 33
 OBSERVER_OBS_SIZE = 39  #: with ``observer=True``: the error's integral and the disturbance estimate
 FEATURE_CLIP = 10.0
 ERROR_LEAK_S = 1.0  #: time constant of the error's leaky integral [s]
+#: the reward's terms, ``extra["reward_" + name]`` with ``ResidualBatch.reward_terms``
+REWARD_TERMS = ("error", "l1", "rate", "command")
 _SCALES = np.repeat([10.0, 100.0, 45.0, 100.0, 1000.0, 100.0, 100.0, 1000.0, 300.0, 10.0, 1.0], N_JOINTS)
 _OBSERVER_SCALES = np.repeat([5.0, 1.0], N_JOINTS)  # deg s, V
 
@@ -427,8 +430,9 @@ class ResidualBatch:
         joint = np.zeros((n, N_JOINTS)) if self.joint_rewards else None
         l1 = self.error_l1_weight
         l1_sum = np.zeros(n) if self.reward_terms else None  # the L1 term's share of ``reward``
-        u_sent, sent_any = self._u_sent, self._sent_any
-        moved = np.zeros((n, N_JOINTS))  # sum_k |u[k] - u[k-1]| over the decision's live periods [V]
+        # sum_k |u[k] - u[k-1]| over the decision's live periods [V], only when the reward charges it
+        moved = np.zeros((n, N_JOINTS)) if self.command_rate_penalty else None
+        u_last = self._u_sent  # the command applied before this period
         res = None
         for k in range(p):
             error_trace[:, k] = self.arm.error()
@@ -440,8 +444,10 @@ class ResidualBatch:
             # the command as a policy of the base env sends it: float32 (so the two agree bit for bit)
             res = self.arm.step(command.astype(np.float32))
             u_trace[:, k] = res.u
-            moved += np.where((alive & sent_any)[:, None], np.abs(res.u - u_sent), 0.0)
-            u_sent, sent_any = res.u, np.ones(n, dtype=bool)
+            if moved is not None:  # an episode's first period has no predecessor
+                counted = alive & self._sent_any if k == 0 else alive
+                moved += np.where(counted[:, None], np.abs(res.u - u_last), 0.0)
+                u_last = res.u
             obs = res.obs
             step_reward = res.reward
             if l1:
@@ -466,23 +472,22 @@ class ResidualBatch:
                 failed |= newly
                 alive &= ~newly
         self._obs, self._state, self._u_prev, self._mem = obs, state, u_base, mem
-        self._u_sent, self._sent_any = np.array(u_sent, dtype=np.float64), sent_any
+        self._u_sent = u_trace[:, -1].copy()
+        self._sent_any[:] = True
         change = np.abs(shaped - shape_action(self._a_prev, self.power))
         self._a_prev = a
+        rate = self.rate_penalty * np.mean(change, axis=1)
         joint_penalty = self.rate_penalty * change
         terms = None
         if l1_sum is not None:  # before ``reward`` becomes the decision's
-            terms = {
-                "error": (reward - l1_sum) / p,
-                "l1": l1_sum / p,
-                "rate": -self.rate_penalty * np.mean(change, axis=1),
-                "command": -self.command_rate_penalty * np.mean(moved, axis=1) / self.limit_v,
-            }
-        if self.command_rate_penalty:
+            command_term = np.zeros(n) if moved is None else self.command_rate_penalty * np.mean(moved, axis=1)
+            values = ((reward - l1_sum) / p, l1_sum / p, -rate, -command_term / self.limit_v)
+            terms = dict(zip(REWARD_TERMS, values, strict=True))
+        if moved is not None:
             joint_penalty = joint_penalty + self.command_rate_penalty * moved / self.limit_v
             reward = reward / p - np.mean(joint_penalty, axis=1)
         else:  # the expression of the runs before the command term, bit for bit
-            reward = reward / p - self.rate_penalty * np.mean(change, axis=1)
+            reward = reward / p - rate
         extra = {"u_base": u_base.copy(), "residual": residual, "error_trace": error_trace, "u_trace": u_trace}
         if terms is not None:
             extra.update({f"reward_{k}": v for k, v in terms.items()})

@@ -495,7 +495,10 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
         done, data = built.warm_start(model)
         write_atomic(out / "warm_start.json", json.dumps(done._asdict(), indent=1) + "\n")
         if built.anchor_weight > 0:  # the anchor's samples, for this run and for its resume
-            write_with(out / WARM_DATA, lambda tmp: _save_arrays(tmp, obs=data[0], labels=data[1], next_obs=data[2]))
+            kept = dict(zip(("obs", "labels", "next_obs"), data, strict=True))
+            if built.anchor_terms[1] <= 0:  # only the anchor's temporal term reads next_obs
+                kept.pop("next_obs")
+            write_with(out / WARM_DATA, lambda tmp: _save_arrays(tmp, **kept))
             anchor = data
         print(
             f"warm start: {done.samples} samples of the teacher cloned in {done.seconds:.0f} s (fit MSE "
@@ -506,9 +509,7 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
     if built.anchor_weight > 0:
         if anchor is None:
             raise ValueError("bc_weight: the anchor has no samples (no warm start ran, and no resume read them)")
-        obs, labels, following = anchor
-        terms = built.anchor_terms
-        model.set_anchor(obs, labels, built.anchor_weight, following if terms[1] > 0 else None, *terms)
+        model.set_anchor(*anchor[:2], built.anchor_weight, anchor[2], *built.anchor_terms)
     model.learn(
         asked,
         callback=callbacks,

@@ -24,12 +24,13 @@ from astsmc_eval.cli import Parser, positive_int, run
 from astsmc_eval.policies import load_residual_member
 from astsmc_gym.params import N_JOINTS
 from astsmc_gym.per_joint import JointSharedAgent
+from astsmc_gym.residual import REWARD_TERMS
 from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
 from astsmc_gym.suites import get_suite
 
 __all__ = ["TERMS", "Terms", "main", "reward_terms"]
 
-TERMS = ("error", "l1", "rate", "command")  #: the reward's terms, as the env names them
+TERMS = REWARD_TERMS  #: the reward's terms, as the env names them
 
 
 class Terms(NamedTuple):
