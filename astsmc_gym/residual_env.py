@@ -211,6 +211,19 @@ class _ResidualMixin:
         settings = self.residual_settings._asdict()
         return ResidualBatch(n, self.dt, self.u_max, self.obs_noise, base_factory=self.base_factory, **settings)
 
+    def report(self, *, joint_rewards: bool = False, reward_terms: bool = False) -> None:
+        """Choose what ``info`` carries besides the reward from the next step on: with
+        ``joint_rewards``, ``info["joint_reward"]`` and ``info["joint_error_reward"]`` (shape
+        ``(3,)``, ``(num_envs, 3)`` on the vector env: each joint's share, whose mean over the
+        joints is the reward); with ``reward_terms``, ``info["reward_error"]``, ``["reward_l1"]``,
+        ``["reward_rate"]`` and ``["reward_command"]`` (a number, ``(num_envs,)`` on the vector
+        env, summing to the reward; the names are :data:`~astsmc_gym.residual.REWARD_TERMS`).
+        Both off by default: the hot path skips them. The reward and the motion are the same
+        either way.
+        """
+        self._batch.joint_rewards = bool(joint_rewards)
+        self._batch.reward_terms = bool(reward_terms)
+
 
 class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
     """The residual env, one episode (see the module docstring)."""

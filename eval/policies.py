@@ -61,6 +61,7 @@ from astsmc_gym.residual_env import ResidualSettings, residual_settings
 __all__ = [
     "BUILTIN",
     "agent_policy",
+    "joint_agent",
     "load_residual_agent",
     "load_residual_member",
     "make_policy",
@@ -268,9 +269,15 @@ def agent_policy(agent: Any, settings: ResidualSettings, dt: float = DT, per_joi
     [s]; a per-joint agent (:mod:`astsmc_gym.per_joint`) acts for each joint in turn. What the
     leaderboard, training's validation and ``astsmc-tune residual`` all score.
     """
-    if per_joint:
-        agent = JointSharedAgent(agent, settings.action_size // N_JOINTS)
-    return ResidualAgentPolicy.from_settings(agent, settings, dt, astsmc_base)
+    return ResidualAgentPolicy.from_settings(joint_agent(agent, settings, per_joint), settings, dt, astsmc_base)
+
+
+def joint_agent(agent: Any, settings: ResidualSettings, per_joint: bool) -> Any:
+    """``agent`` as an agent of the residual env's whole observation ``(n, obs_size)`` ->
+    action ``(n, action_size)``: a per-joint agent (:mod:`astsmc_gym.per_joint`) acts for each
+    joint in turn with ``action_size / 3`` channels; any other agent is returned as it is.
+    """
+    return JointSharedAgent(agent, settings.action_size // N_JOINTS) if per_joint else agent
 
 
 def load_residual_agent(path: str | Path, dt: float = DT) -> Any:

@@ -60,7 +60,7 @@ def run_joint_rewards(rate_penalty: float, steps: int = 30, error_l1_weight: flo
         error_l1_weight=error_l1_weight,
         command_rate_penalty=command,
     )
-    env._batch.joint_rewards = True
+    env.report(joint_rewards=True)
     env.reset(seed=11)
     rng = np.random.default_rng(1)
     out = []
@@ -95,7 +95,7 @@ def test_per_joint_vec_env_is_the_native_env_split_by_joint(observer):
 
     venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(num_envs=2, max_episode_steps=3, observer=observer))
     ref = ThreeDofArmResidualVectorEnv(num_envs=2, max_episode_steps=3, observer=observer)
-    ref._batch.joint_rewards = True
+    ref.report(joint_rewards=True)
     size = 16 if observer else JOINT_OBS_SIZE
     assert venv.num_envs == 6 and venv.observation_space.shape == (size,) and venv.action_space.shape == (1,)
     venv.seed(5)
@@ -122,7 +122,7 @@ def test_joint_weights_scale_each_joints_error_term_not_its_rate_penalty():
     w = np.array([2.0, 1.0, 0.5])
     venv = PerJointVecEnv(ThreeDofArmResidualVectorEnv(num_envs=2, rate_penalty=3.0), joint_weights=w)
     ref = ThreeDofArmResidualVectorEnv(num_envs=2, rate_penalty=3.0)
-    ref._batch.joint_rewards = True
+    ref.report(joint_rewards=True)
     venv.seed(8)
     venv.reset()
     ref.reset(seed=[8, 9])

@@ -17,6 +17,7 @@ from astsmc_gym.evaluation import rollout
 from astsmc_gym.residual import (
     OBSERVER_OBS_SIZE,
     RESIDUAL_OBS_SIZE,
+    REWARD_TERMS,
     ResidualAgentPolicy,
     ResidualBatch,
     residual_features,
@@ -265,7 +266,7 @@ def test_the_reward_terms_add_up_to_the_reward_and_asking_for_them_changes_nothi
     out = []
     for terms in (False, True):
         env = ThreeDofArmResidualVectorEnv(num_envs=3, scenario=scenario, base_factory=astsmc_base, **kwargs)
-        env._batch.reward_terms = terms
+        env.report(reward_terms=terms)
         env.reset(seed=[4, 5, 6])
         rng = np.random.default_rng(2)
         steps = []
@@ -282,6 +283,21 @@ def test_the_reward_terms_add_up_to_the_reward_and_asking_for_them_changes_nothi
         assert (parts["reward_command"] <= 0).all() and (parts["reward_l1"] <= 0).all()
         failed |= bool(term.any())
     assert failed == (scenario == "paper-nominal")
+
+
+def test_the_single_env_reports_each_joints_share_and_the_terms_for_its_one_episode():
+    env = gym.make(RID, scenario="realistic", rate_penalty=2.0, error_l1_weight=0.3, command_rate_penalty=0.5)
+    env.unwrapped.report(joint_rewards=True, reward_terms=True)
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        _, r, _, _, info = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
+        assert info["joint_reward"].shape == (3,) and info["joint_error_reward"].shape == (3,)
+        assert np.isclose(info["joint_reward"].mean(), r, rtol=1e-12, atol=1e-15)
+        assert np.isclose(sum(float(info[f"reward_{k}"]) for k in REWARD_TERMS), r, rtol=1e-12, atol=1e-15)
+    env.unwrapped.report()
+    _, _, _, _, info = env.step(np.zeros(3, dtype=np.float32))
+    assert not any(k.startswith(("reward_", "joint_")) for k in info)
 
 
 def test_a_zero_command_term_is_the_reward_without_it_bit_for_bit():

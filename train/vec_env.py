@@ -240,7 +240,7 @@ class PerJointVecEnv(NativeVecEnv):
                 raise ValueError(f"joint_weights: expected 3 positive numbers, got {joint_weights!r}")
             self._weights = w
         self.venv = venv
-        venv._batch.joint_rewards = True
+        venv.report(joint_rewards=True)
         size = venv.single_observation_space.shape[0]
         self._channels = venv.single_action_space.shape[0] // N_JOINTS
         VecEnv.__init__(

@@ -21,9 +21,7 @@ import numpy as np
 
 from astsmc_baselines.residual import astsmc_base
 from astsmc_eval.cli import Parser, positive_int, run
-from astsmc_eval.policies import load_residual_member
-from astsmc_gym.params import N_JOINTS
-from astsmc_gym.per_joint import JointSharedAgent
+from astsmc_eval.policies import joint_agent, load_residual_member
 from astsmc_gym.residual import REWARD_TERMS
 from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
 from astsmc_gym.suites import get_suite
@@ -51,14 +49,13 @@ def reward_terms(model_path: str | Path, suite: str, episodes: int) -> Terms:
     Raises:
         ValueError: for a model file or config that does not load (one line).
     """
-    agent, settings, per_joint = load_residual_member(Path(model_path))
-    if per_joint:
-        agent = JointSharedAgent(agent, settings.action_size // N_JOINTS)
+    member, settings, per_joint = load_residual_member(Path(model_path))
+    agent = joint_agent(member, settings, per_joint)
     s = get_suite(suite).head(episodes)
     env = ThreeDofArmResidualVectorEnv(
         num_envs=s.episodes, scenario=s.scenario, base_factory=astsmc_base, **s.env_settings, **settings._asdict()
     )
-    env._batch.reward_terms = True
+    env.report(reward_terms=True)
     obs, _ = env.reset(seed=list(s.seeds))
     sums = dict.fromkeys(TERMS, 0.0)
     total, count = 0.0, 0
