@@ -563,3 +563,28 @@ def test_reward_terms_splits_a_models_reward_and_its_error_term_is_the_metrics_s
     assert float(rows["rate"][2]) == pytest.approx(t.means["rate"], abs=5e-6)
     assert tool.main(["nowhere.zip"]) == 2
     assert "nowhere.zip" in capsys.readouterr().err
+    # what the agent did: no channel; the env's rate term also counts the first decision's step from 0 V
+    a = t.actions
+    assert a.factor_median is None and a.fast_share is None and (a.residual_v > 0).all()
+    moved = a.step_v.sum() * (t.decisions - 1)
+    charged = -t.means["rate"] * t.decisions * 10.0 / 8.0 * 3
+    assert moved <= charged * (1 + 1e-9) and charged <= moved + 3 * 10.0
+
+
+def test_reward_terms_report_a_constant_agents_residual_and_adaptation_exactly():
+    from astsmc_eval.analysis import reward_terms as tool
+    from astsmc_gym.residual_env import residual_settings
+
+    settings = residual_settings(residual_limit=5.0, adaptation_range=1e4, decision_period=5)
+
+    class Constant:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            a = np.array([0.2, -0.4, 0.6, -1.0, -0.2, 0.3], dtype=np.float32)
+            return np.tile(a, (len(obs), 1)), None
+
+    t = tool.agent_terms(Constant(), settings, "realistic-validation", 2)
+    np.testing.assert_allclose(t.actions.residual_v, [1.0, 2.0, 3.0], rtol=1e-6)
+    np.testing.assert_array_equal(t.actions.step_v, np.zeros(3))
+    np.testing.assert_allclose(t.actions.factor_median, [1e-4, 1e4 ** np.float32(-0.2), 1.0], rtol=1e-6)
+    np.testing.assert_array_equal(t.actions.fast_share, [0.0, 1.0, 1.0])  # 1e4^-0.2 = 0.158 > 0.1
+    assert t.means["command"] == 0.0 and t.decisions == 2 * 2000

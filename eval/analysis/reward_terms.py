@@ -9,6 +9,12 @@ residual env, with the settings it was trained with, on the first episodes of a 
 the penalties' and error terms' total, and the reward. Use it to see whether the weights make
 the agent trade what the metric counts (the error) for what it does not.
 
+Beneath the terms it prints what the agent does on those decisions, per joint: the residual's
+mean size mean |r_i| [V] and mean step mean |r_i[k] - r_i[k-1]| [V] between consecutive
+decisions, and, with the adaptation channel, the median of the factor R^min(b_i, 0) on Table 1's
+adaptation gain and the share of decisions at which it is above 0.1 (an adaptation within 10x
+of Table 1's fast one, whose chattering the residual's rate penalty does not see).
+
 Run: ``astsmc-analysis reward-terms runs/x/best_model.zip [--suite realistic-validation] [--episodes 16]``.
 """
 
@@ -22,13 +28,28 @@ import numpy as np
 from astsmc_baselines.residual import astsmc_base
 from astsmc_eval.cli import Parser, positive_int, run
 from astsmc_eval.policies import joint_agent, load_residual_member
-from astsmc_gym.residual import REWARD_TERMS
-from astsmc_gym.residual_env import ThreeDofArmResidualVectorEnv
+from astsmc_gym.params import N_JOINTS
+from astsmc_gym.residual import REWARD_TERMS, adaptation_scale, shape_action
+from astsmc_gym.residual_env import ResidualSettings, ThreeDofArmResidualVectorEnv
 from astsmc_gym.suites import get_suite
 
-__all__ = ["TERMS", "Terms", "main", "reward_terms"]
+__all__ = ["FAST", "TERMS", "Actions", "Terms", "agent_terms", "main", "reward_terms"]
 
 TERMS = REWARD_TERMS  #: the reward's terms, as the env names them
+FAST = 0.1  #: an adaptation factor above this is "fast": within 10x of Table 1's
+
+
+class Actions(NamedTuple):
+    """What the agent did per joint, arrays ``(3,)``: the residual's mean size [V] and mean step
+    between consecutive decisions of an episode [V]; with the adaptation channel, the median
+    factor R^min(b, 0) on the base's adaptation gain and the share of decisions with it above
+    :data:`FAST` (both None without the channel).
+    """
+
+    residual_v: np.ndarray
+    step_v: np.ndarray
+    factor_median: np.ndarray | None
+    fast_share: np.ndarray | None
 
 
 class Terms(NamedTuple):
@@ -40,6 +61,7 @@ class Terms(NamedTuple):
     reward: float
     decisions: int
     weights: dict[str, float]
+    actions: Actions
 
 
 def reward_terms(model_path: str | Path, suite: str, episodes: int) -> Terms:
@@ -50,7 +72,13 @@ def reward_terms(model_path: str | Path, suite: str, episodes: int) -> Terms:
         ValueError: for a model file or config that does not load (one line).
     """
     member, settings, per_joint = load_residual_member(Path(model_path))
-    agent = joint_agent(member, settings, per_joint)
+    return agent_terms(joint_agent(member, settings, per_joint), settings, suite, episodes)
+
+
+def agent_terms(agent: Any, settings: ResidualSettings, suite: str, episodes: int) -> Terms:
+    """:func:`reward_terms` of an agent already loaded: ``agent.predict`` maps the residual env's
+    observations ``(n, obs_size)`` to actions ``(n, action_size)`` of an env with ``settings``.
+    """
     s = get_suite(suite).head(episodes)
     env = ThreeDofArmResidualVectorEnv(
         num_envs=s.episodes, scenario=s.scenario, base_factory=astsmc_base, **s.env_settings, **settings._asdict()
@@ -60,21 +88,39 @@ def reward_terms(model_path: str | Path, suite: str, episodes: int) -> Terms:
     sums = dict.fromkeys(TERMS, 0.0)
     total, count = 0.0, 0
     live = np.ones(s.episodes, dtype=bool)
+    size, steps, stepped, factors = np.zeros(N_JOINTS), np.zeros(N_JOINTS), 0, []
+    prev = None
     while live.any():
         action, _ = agent.predict(obs, deterministic=True)
-        obs, reward, term, trunc, info = env.step(np.asarray(action, dtype=np.float32))
+        a = np.asarray(action, dtype=np.float32)
+        r = settings.residual_limit * shape_action(a[:, :N_JOINTS].astype(np.float64), settings.residual_power)
+        size += np.abs(r[live]).sum(axis=0)
+        if prev is not None:
+            steps += np.abs(r - prev)[live].sum(axis=0)
+            stepped += int(live.sum())
+        if a.shape[1] > N_JOINTS:
+            factors.append(adaptation_scale(a[live, N_JOINTS:], settings.adaptation_range))
+        prev = r
+        obs, reward, term, trunc, info = env.step(a)
         for k in TERMS:
             sums[k] += float(info[f"reward_{k}"][live].sum())
         total += float(reward[live].sum())
         count += int(live.sum())
         live &= ~(term | trunc)  # a row that ended is not counted again after its autoreset
+    factor = np.concatenate(factors) if factors else None
+    actions = Actions(
+        size / count,
+        steps / max(stepped, 1),
+        None if factor is None else np.median(factor, axis=0),
+        None if factor is None else (factor > FAST).mean(axis=0),
+    )
     weights = {
         "error": 1.0,
         "l1": settings.error_l1_weight,
         "rate": settings.rate_penalty,
         "command": settings.command_rate_penalty,
     }
-    return Terms({k: v / count for k, v in sums.items()}, total / count, count, weights)
+    return Terms({k: v / count for k, v in sums.items()}, total / count, count, weights, actions)
 
 
 PROG = "astsmc-analysis reward-terms"
@@ -98,6 +144,15 @@ def body(args: Any) -> int:
     for k in TERMS:
         print(f"{k:<8} {t.weights[k]:>8g} {t.means[k]:>18.5f} {abs(t.means[k]) / scale:>7.1%}")
     print(f"{'reward':<8} {'':>8} {t.reward:>18.5f}")
+    a = t.actions
+    print(f"{'joint':<8} {'mean |r| [V]':>13} {'mean step [V]':>14}", end="")
+    print(f" {'median R^min(b,0)':>18} {f'share > {FAST:g}':>11}" if a.factor_median is not None else "")
+    for i in range(N_JOINTS):
+        print(f"{i + 1:<8} {a.residual_v[i]:>13.4f} {a.step_v[i]:>14.4f}", end="")
+        if a.factor_median is not None and a.fast_share is not None:
+            print(f" {a.factor_median[i]:>18.3g} {a.fast_share[i]:>11.1%}")
+        else:
+            print()
     return 0
 
 
