@@ -12,6 +12,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+import yaml
 
 import astsmc_gym
 from astsmc_baselines.smc import ASTSMC
@@ -348,6 +349,15 @@ def test_the_clone_tool_prints_the_warm_starts_summary(tmp_path, capsys):
     assert summary["samples"] == 2 * 2000 * 3 and summary["rounds_rms"] == [] and save.is_file()
     assert summary["teacher_rms"] > 0 and summary["clone_rms"] > 0
     assert summary["teacher_tv"] > 0 and summary["clone_tv"] > 0
+    # the saved clone scores as residual:PATH: its resolved config (the flags applied) is beside it
+    from astsmc_eval.policies import load_residual_member
+
+    cfg = yaml.safe_load((tmp_path / "config.yml").read_text())
+    assert cfg["teacher"] == "pid-tuned" and cfg["teacher_episodes"] == 2 and cfg["dagger_rounds"] == 0
+    agent, settings, per_joint = load_residual_member(save)
+    assert per_joint and settings.adaptation_range == cfg["env_kwargs"]["adaptation_range"]
+    action, _ = agent.predict(np.zeros((4, agent.observation_space.shape[0]), dtype=np.float32), deterministic=True)
+    assert action.shape == (4, 2)
 
 
 @pytest.mark.parametrize(

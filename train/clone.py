@@ -9,7 +9,9 @@ does (the flags replace the config's ``teacher_episodes``, ``bc_epochs``, ``dagg
 ``bc_smoothing`` and ``bc_temporal``), runs :func:`astsmc_train.teacher.warm_start` and prints its summary: the
 teacher's and the clone's RMS [deg] and TV(u) [V/s] on the same held-out training episodes,
 the clone's RMS on each DAgger round's episodes, the fit's error, the samples and the wall
-time [s]. ``--save`` keeps the cloned model (an SB3 zip, as ``astsmc-train`` saves one).
+time [s]. ``--save PATH.zip`` keeps the cloned model (an SB3 zip, as ``astsmc-train`` saves one)
+and writes the resolved hyperparameters as ``config.yml`` beside it, as a run folder has them,
+so that the leaderboard and ``astsmc-analysis`` score it as ``residual:PATH.zip``.
 """
 
 from __future__ import annotations
@@ -44,7 +46,9 @@ def parser() -> Parser:
 def body(args: argparse.Namespace) -> int:
     """Clone, print the summary as JSON."""
     import torch
+    import yaml
 
+    from astsmc_eval.io import write_atomic
     from astsmc_train.cli import build, check_params, load_hyperparams
 
     params = load_hyperparams("sac", args.config)
@@ -65,6 +69,7 @@ def body(args: argparse.Namespace) -> int:
     summary: dict[str, Any] = done._asdict()
     if args.save:
         built.model.save(args.save)
+        write_atomic(Path(args.save).with_name("config.yml"), yaml.safe_dump(params, sort_keys=True))
         summary["saved"] = args.save
     print(json.dumps(summary, indent=1))
     return 0
