@@ -39,7 +39,7 @@ import numpy as np
 import torch as th
 
 from astsmc_baselines.residual import astsmc_base
-from astsmc_eval.policies import BUILTIN, make_policy
+from astsmc_eval.policies import BUILTIN, joint_agent, make_policy
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.params import DT, N_JOINTS
 from astsmc_gym.per_joint import split_joints
@@ -287,8 +287,6 @@ def warm_start(
     float32 arrays, per joint with ``per_joint`` (an anchor's data:
     :class:`~astsmc_train.algorithms.TeacherAnchorMixin`).
     """
-    from astsmc_gym.per_joint import JointSharedAgent
-
     t0 = time.perf_counter()
     channels = action_channels(settings.adaptation_range)
     span = episodes * (dagger_rounds + 2)  # the first rollout, the rounds' and the last check's
@@ -305,7 +303,7 @@ def warm_start(
 
     first = teacher_rollout(teacher, settings, scenario, block(0), **common)
     obs, following, labels = [first.obs], [first.next_obs], [first.labels]
-    agent = JointSharedAgent(model, channels) if per_joint else model
+    agent = joint_agent(model, settings, per_joint)
     rounds: list[float] = []
     mse = float("nan")
     for k in range(dagger_rounds + 1):
