@@ -29,7 +29,7 @@ from astsmc_baselines.residual import astsmc_base
 from astsmc_eval.cli import Parser, positive_int, run
 from astsmc_eval.policies import joint_agent, load_residual_member
 from astsmc_gym.params import N_JOINTS
-from astsmc_gym.residual import REWARD_TERMS, adaptation_scale, shape_action
+from astsmc_gym.residual import REWARD_TERMS
 from astsmc_gym.residual_env import ResidualSettings, ThreeDofArmResidualVectorEnv
 from astsmc_gym.suites import get_suite
 
@@ -92,16 +92,15 @@ def agent_terms(agent: Any, settings: ResidualSettings, suite: str, episodes: in
     prev = None
     while live.any():
         action, _ = agent.predict(obs, deterministic=True)
-        a = np.asarray(action, dtype=np.float32)
-        r = settings.residual_limit * shape_action(a[:, :N_JOINTS].astype(np.float64), settings.residual_power)
+        obs, reward, term, trunc, info = env.step(np.asarray(action, dtype=np.float32))
+        r = info["residual"]  # the env's residual [V] and (with the channel) its factor on the adaptation gain
         size += np.abs(r[live]).sum(axis=0)
         if prev is not None:
             steps += np.abs(r - prev)[live].sum(axis=0)
             stepped += int(live.sum())
-        if a.shape[1] > N_JOINTS:
-            factors.append(adaptation_scale(a[live, N_JOINTS:], settings.adaptation_range))
+        if "kappa_scale" in info:
+            factors.append(info["kappa_scale"][live])
         prev = r
-        obs, reward, term, trunc, info = env.step(a)
         for k in TERMS:
             sums[k] += float(info[f"reward_{k}"][live].sum())
         total += float(reward[live].sum())
