@@ -21,6 +21,15 @@ Table 1's ASTSMC. The channel never speeds the adaptation: SAC's entropy term pu
 off its bounds, and an adaptation R times faster than Table 1's chattered the arm off its
 envelope in the first training run of a two-sided channel (docs/residual-rl.md).
 
+With ``gain_range`` G > 1 the action has a gain channel g in [-1, 1]^3 after the others (the
+action is ``(3 channels,)``, :func:`action_channels`): for the decision it multiplies the base's
+surface slope n and super-twisting gains mu, eta by G^g (two-sided, 1 / G to G), the law of an
+ASTSMC built with those gains (gain scheduling; a constant g is a retuned ASTSMC, bit for bit).
+Why: Table 1's slope n = 2 1/s makes the error decay as exp(-2 t) once on the surface, the
+ASTSMC's largest loss after a reference step (docs/residual-rl.md); the channel lets the agent
+raise the gains in a transient and lower them where the noise dominates. g = 0 is Table 1's law
+bit for bit (G^0 = 1 exactly).
+
 Agent observation (33 entries, float32, each scaled to order one and clipped to [-10, 10]):
 
 =====  ==========================================  ==============  ==========
@@ -100,16 +109,19 @@ __all__ = [
     "ObserverMemory",
     "ResidualAgentPolicy",
     "ResidualBatch",
+    "Scales",
     "action_channels",
     "adaptation_scale",
     "base_command",
     "default_residual_limit",
+    "gain_scale",
     "make_base",
     "observer_features",
     "observer_period",
     "observer_restart",
     "residual_features",
     "shape_action",
+    "split_action",
 ]
 
 DECISION_PERIOD = 10  #: control periods per agent decision
@@ -151,10 +163,15 @@ class BaseController(Protocol):
         ...
 
     def control(
-        self, obs: Observation, state: tuple[np.ndarray, ...], kappa_scale: np.ndarray | None = None
+        self,
+        obs: Observation,
+        state: tuple[np.ndarray, ...],
+        kappa_scale: np.ndarray | None = None,
+        gain_scale: np.ndarray | None = None,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """One control period: the unsaturated command [V] ``(n, 3)`` and the next state;
-        ``kappa_scale`` ``(n, 3)`` multiplies the adaptation gain for the period (None or
+        ``kappa_scale`` ``(n, 3)`` multiplies the adaptation gain for the period and
+        ``gain_scale`` ``(n, 3)`` the surface's slope and the super-twisting gains (None or
         exactly 1: the controller's own law, bit for bit).
         """
         ...
@@ -180,11 +197,39 @@ def make_base(base_factory: BaseFactory | None, dt: float, kappa: float | None) 
     return base_factory(dt, kappa)
 
 
-def action_channels(adaptation_range: float) -> int:
-    """Channels of the action: 1 (the voltage a), or 2 (a, then the adaptation channel b)
-    when ``adaptation_range`` R > 1; the action has ``3 * channels`` entries.
+def action_channels(adaptation_range: float, gain_range: float = 1.0) -> int:
+    """Channels of the action: the voltage a, then the adaptation channel b when
+    ``adaptation_range`` R > 1, then the gain channel g when ``gain_range`` G > 1 (1 to 3);
+    the action has ``3 * channels`` entries.
     """
-    return 2 if adaptation_range > 1.0 else 1
+    return 1 + int(adaptation_range > 1.0) + int(gain_range > 1.0)
+
+
+def gain_scale(g: np.ndarray, gain_range: float) -> np.ndarray:
+    """G^g, the factor on the base's slope n and super-twisting gains mu, eta, from the gain
+    channel g in [-1, 1], ``(n, 3)``: from 1 / G at g = -1 through exactly 1 at g = 0 to G at 1.
+    """
+    return np.power(float(gain_range), np.asarray(g, dtype=np.float64))
+
+
+class Scales(NamedTuple):
+    """An action ``(n, 3 channels)`` split into its channels (None: the channel is off)."""
+
+    a: np.ndarray  #: the voltage channel, ``(n, 3)``
+    kappa: np.ndarray | None  #: R^min(b, 0) on the adaptation gain, ``(n, 3)``
+    gains: np.ndarray | None  #: G^g on the slope and the super-twisting gains, ``(n, 3)``
+
+
+def split_action(action: np.ndarray, adaptation_range: float, gain_range: float) -> Scales:
+    """The channels of a clipped action ``(n, 3 channels)`` (:func:`action_channels`)."""
+    a = action[:, :N_JOINTS]
+    rest = action[:, N_JOINTS:]
+    kappa = gains = None
+    if adaptation_range > 1.0:
+        kappa, rest = adaptation_scale(rest[:, :N_JOINTS], adaptation_range), rest[:, N_JOINTS:]
+    if gain_range > 1.0:
+        gains = gain_scale(rest[:, :N_JOINTS], gain_range)
+    return Scales(a, kappa, gains)
 
 
 def adaptation_scale(b: np.ndarray, adaptation_range: float) -> np.ndarray:
@@ -199,6 +244,7 @@ def base_command(
     obs: Observation,
     state: tuple[np.ndarray, ...],
     kappa_scale: np.ndarray | None = None,
+    gain_scale: np.ndarray | None = None,
 ) -> tuple[np.ndarray, Any]:
     """ASTSMC's command for one period [V], rounded to float32 as a policy of the base env
     sends it, and its next state; zeros (and the state unchanged) without a controller.
@@ -208,10 +254,12 @@ def base_command(
     """
     if controller is None:
         return np.zeros_like(obs.theta), state
-    if kappa_scale is None:  # a base without the adaptation channel need not take the argument
-        u, next_state = controller.control(obs, state)
-    else:
+    if gain_scale is not None:
+        u, next_state = controller.control(obs, state, kappa_scale, gain_scale)
+    elif kappa_scale is not None:
         u, next_state = controller.control(obs, state, kappa_scale)
+    else:  # a base without the channels need not take the arguments
+        u, next_state = controller.control(obs, state)
     return u.astype(np.float32).astype(np.float64), next_state
 
 
@@ -300,6 +348,7 @@ class ResidualBatch:
         adaptation_range: R of the adaptation channel (module docstring); 1: no channel.
         command_rate_penalty: weight of the penalty on the whole command's change (module docstring).
         error_leak_s: time constant [s] of the ``observer``'s leaky integral of the error.
+        gain_range: G of the gain channel (module docstring); 1: no channel.
         base_factory: builds the controller underneath (:class:`BaseController`), called
             with ``(dt, base_kappa)``; required even with ``base=False``, whose features
             still use its slope and initial state.
@@ -322,6 +371,7 @@ class ResidualBatch:
         adaptation_range: float = 1.0,
         command_rate_penalty: float = 0.0,
         error_leak_s: float = ERROR_LEAK_S,
+        gain_range: float = 1.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.arm = ArmBatch(n, dt, u_max, obs_noise)
@@ -329,8 +379,8 @@ class ResidualBatch:
         self.command_rate_penalty = float(command_rate_penalty)
         self._u_sent = np.zeros((n, N_JOINTS))  # the last applied command [V]
         self._sent_any = np.zeros(n, dtype=bool)  # whether the episode has applied one
-        self.adaptation_range = float(adaptation_range)
-        self.channels = action_channels(self.adaptation_range)
+        self.adaptation_range, self.gain_range = float(adaptation_range), float(gain_range)
+        self.channels = action_channels(self.adaptation_range, self.gain_range)
         self.error_l1_weight = float(error_l1_weight)
         self._mem = ObserverMemory.zeros(n) if observer else None
         self.power = float(residual_power)
@@ -412,12 +462,11 @@ class ResidualBatch:
     def step(self, action: np.ndarray) -> StepResult:
         """One decision: ``decision_period`` control periods with the residual held.
 
-        ``action`` is the agent's, ``(n, 3)`` (``(n, 6)`` with the adaptation channel),
-        finite; values beyond [-1, 1] are clipped.
+        ``action`` is the agent's, ``(n, 3 channels)`` (:func:`action_channels`), finite;
+        values beyond [-1, 1] are clipped.
         """
         both = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        a = both[:, :N_JOINTS]
-        scale = adaptation_scale(both[:, N_JOINTS:], self.adaptation_range) if self.channels == 2 else None
+        a, scale, gains = split_action(both, self.adaptation_range, self.gain_range)
         shaped = shape_action(a, self.power)
         residual = shaped * self.limit_v
         n, p = self.n, self.period
@@ -437,7 +486,7 @@ class ResidualBatch:
         for k in range(p):
             error_trace[:, k] = self.arm.error()
             parts = split_observation(obs)
-            u_base, state = base_command(self.controller, parts, state, scale)
+            u_base, state = base_command(self.controller, parts, state, scale, gains)
             command = u_base + residual
             if mem is not None:
                 mem = observer_period(mem, parts, command, self.dt, self.leak_s)
@@ -493,6 +542,8 @@ class ResidualBatch:
             extra.update({f"reward_{k}": v for k, v in terms.items()})
         if scale is not None:
             extra["kappa_scale"] = scale
+        if gains is not None:
+            extra["gain_scale"] = gains
         if joint is not None:
             extra["joint_error_reward"] = joint / p
             extra["joint_reward"] = joint / p - joint_penalty
@@ -528,12 +579,13 @@ class ResidualAgentPolicy(BatchedPolicy):
         observer: bool = False,
         adaptation_range: float = 1.0,
         error_leak_s: float = ERROR_LEAK_S,
+        gain_range: float = 1.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         super().__init__(dt=dt)
         self.leak_s = float(error_leak_s)
-        self.adaptation_range = float(adaptation_range)
-        self.channels = action_channels(self.adaptation_range)
+        self.adaptation_range, self.gain_range = float(adaptation_range), float(gain_range)
+        self.channels = action_channels(self.adaptation_range, self.gain_range)
         self.agent, self.period, self.limit_v = agent, int(decision_period), float(residual_limit)
         self.power, self.observer = float(residual_power), bool(observer)
         self._base = make_base(base_factory, dt, base_kappa)
@@ -562,6 +614,7 @@ class ResidualAgentPolicy(BatchedPolicy):
             "observer": settings.observer,
             "adaptation_range": settings.adaptation_range,
             "error_leak_s": settings.error_leak_s,
+            "gain_range": settings.gain_range,
         }
 
     def initial_state(self, n: int) -> tuple[np.ndarray, ...]:
@@ -591,9 +644,9 @@ class ResidualAgentPolicy(BatchedPolicy):
                 mem.assign(decide, observer_restart(mem.rows(decide), seen))
             a, _ = self.agent.predict(feats, deterministic=True)
             a_held[decide] = np.clip(np.asarray(a, dtype=np.float64).reshape(-1, N_JOINTS * self.channels), -1.0, 1.0)
-        scale = adaptation_scale(a_held[:, N_JOINTS:], self.adaptation_range) if self.channels == 2 else None
-        u_base, (z, b_hat) = base_command(self.controller, obs, (z, b_hat), scale)
-        residual = shape_action(a_held[:, :N_JOINTS], self.power) * self.limit_v
+        a, scale, gains = split_action(a_held, self.adaptation_range, self.gain_range)
+        u_base, (z, b_hat) = base_command(self.controller, obs, (z, b_hat), scale, gains)
+        residual = shape_action(a, self.power) * self.limit_v
         u = u_base + residual
         self.last = {"u": u, "u_base": u_base, "residual": residual}
         own = (z, b_hat, u_base, a_held, count + 1)

@@ -26,13 +26,16 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
   that the residual's own rate penalty does not see);
 * ``error_leak_s``: time constant T_I [s] of the ``observer``'s leaky integral of the error,
   in (0, 1e6] (default 1; needs ``observer``);
+* ``gain_range``: G in [1, 1000]; G > 1 adds the gain channel g after the others, which
+  multiplies the base's slope n and super-twisting gains mu, eta by G^g for the decision
+  (default 1: no channel; needs ``base``);
 * ``base_factory``: builds the controller underneath (:class:`~astsmc_gym.residual.BaseController`),
   called with ``(dt, base_kappa)``. This package holds no controller: the registered
   ``ThreeDofArmResidual-v0`` injects the paper's ASTSMC through its entry point in
   :mod:`astsmc_baselines.residual`; the classes here need the argument.
 
-Action: ``Box(-1, 1, (3,), float32)`` (``(6,)`` with the adaptation channel); beyond the
-bounds it is clipped. A zero action reproduces ASTSMC exactly.
+Action: ``Box(-1, 1, (3 channels,), float32)``: the voltage a, then b with the adaptation
+channel, then g with the gain channel; beyond the bounds it is clipped. A zero action reproduces ASTSMC exactly.
 """
 
 from __future__ import annotations
@@ -80,6 +83,7 @@ class ResidualSettings(NamedTuple):
     adaptation_range: float = 1.0  #: R of the adaptation channel, kappa R^min(b, 0) (1: no channel)
     command_rate_penalty: float = 0.0  #: weight of the penalty on sum_k |u[k] - u[k-1]| / residual_limit
     error_leak_s: float = ERROR_LEAK_S  #: time constant of the observer's leaky integral of the error [s]
+    gain_range: float = 1.0  #: G of the gain channel, (n, mu, eta) G^g (1: no channel)
 
     @property
     def obs_size(self) -> int:
@@ -88,8 +92,8 @@ class ResidualSettings(NamedTuple):
 
     @property
     def action_size(self) -> int:
-        """Entries of the action: 3, or 6 with the adaptation channel."""
-        return N_JOINTS * action_channels(self.adaptation_range)
+        """Entries of the action: 3 per channel (the voltage, the adaptation's, the gains')."""
+        return N_JOINTS * action_channels(self.adaptation_range, self.gain_range)
 
 
 #: upper ends of the residual's settings: far beyond any useful value, and low enough that the
@@ -103,6 +107,7 @@ _MAX_SETTING = {
 }
 MAX_LEAK_S = 1e6  #: the longest leak of the observer's integral [s]: 1e5 episodes of 10 s
 MAX_ADAPTATION_RANGE = 1e12  #: R beyond which kappa / R is below 1e-12 of kappa: off in all but name
+MAX_GAIN_RANGE = 1e3  #: G of the gain channel: gains from 1e-3 to 1e3 times Table 1's
 
 
 def _is_real(v: Any) -> bool:
@@ -128,6 +133,7 @@ def residual_settings(
     adaptation_range: Any = 1.0,
     command_rate_penalty: Any = 0.0,
     error_leak_s: Any = ERROR_LEAK_S,
+    gain_range: Any = 1.0,
 ) -> ResidualSettings:
     """The residual env's own arguments (module docstring), checked.
 
@@ -162,6 +168,12 @@ def residual_settings(
         raise ValueError(
             f"adaptation_range: {adaptation_range!r} scales the base's adaptation, but base is False (no base runs)"
         )
+    if not (_is_real(gain_range) and 1 <= float(gain_range) <= MAX_GAIN_RANGE):
+        raise ValueError(
+            f"gain_range: expected a number in [1, {MAX_GAIN_RANGE:g}] (1: no gain channel), got {gain_range!r}"
+        )
+    if float(gain_range) > 1 and not base:
+        raise ValueError(f"gain_range: {gain_range!r} scales the base's gains, but base is False (no base runs)")
     if not (_is_real(error_leak_s) and 0 < float(error_leak_s) <= MAX_LEAK_S):
         raise ValueError(f"error_leak_s: expected a time constant in (0, {MAX_LEAK_S:g}] s, got {error_leak_s!r}")
     if float(error_leak_s) != ERROR_LEAK_S and not observer:
@@ -179,6 +191,7 @@ def residual_settings(
         float(adaptation_range),
         float(command_rate_penalty),
         float(error_leak_s),
+        float(gain_range),
     )
 
 
@@ -248,6 +261,7 @@ class ThreeDofArmResidualEnv(_ResidualMixin, ThreeDofArmEnv):
         adaptation_range: float = 1.0,
         command_rate_penalty: float = 0.0,
         error_leak_s: float = ERROR_LEAK_S,
+        gain_range: float = 1.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())
@@ -280,6 +294,7 @@ class ThreeDofArmResidualVectorEnv(_ResidualMixin, ThreeDofArmVectorEnv):
         adaptation_range: float = 1.0,
         command_rate_penalty: float = 0.0,
         error_leak_s: float = ERROR_LEAK_S,
+        gain_range: float = 1.0,
         base_factory: BaseFactory | None = None,
     ) -> None:
         self.residual_settings = _settings_of(locals())

@@ -109,34 +109,45 @@ class SuperTwistingSMC(BatchedPolicy):
         return (obs.theta_ref_d - obs.theta_d) + self.slope * (obs.theta_ref - obs.theta)
 
     def control(
-        self, obs: Observation, state: tuple[np.ndarray, ...], kappa_scale: np.ndarray | None = None
+        self,
+        obs: Observation,
+        state: tuple[np.ndarray, ...],
+        kappa_scale: np.ndarray | None = None,
+        gain_scale: np.ndarray | None = None,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """One period of the control law; returns the unsaturated voltage [V] and next state.
 
         ``kappa_scale`` ``(n, 3)`` (a learned residual's adaptation channel,
         :mod:`astsmc_gym.residual`) multiplies kappa in this period's adaptation step,
-        db_hat = -tau (kappa kappa_scale) theta_d s; a scale of exactly 1 gives the same
-        bits as None.
+        db_hat = -tau (kappa kappa_scale) theta_d s. ``gain_scale`` ``(n, 3)`` (its gain
+        channel) multiplies the surface's slope and both super-twisting gains in this period,
+        (slope, k, h) -> g (slope, k, h): the law of a controller built with those gains. A
+        scale of exactly 1 gives the same bits as None.
         """
         z, b_hat = state
+        slope, k, h = (
+            (self.slope, self.k, self.h)
+            if gain_scale is None
+            else (self.slope * gain_scale, self.k * gain_scale, self.h * gain_scale)
+        )
         e_d = obs.theta_ref_d - obs.theta_d
-        s = e_d + self.slope * (obs.theta_ref - obs.theta)
+        s = e_d + slope * (obs.theta_ref - obs.theta)
         tau = self.dt
         if self.discretization == "euler":
             sgn = np.sign(s)
-            sta = self.k * np.sqrt(np.abs(s)) * sgn + z
-            z_next = z + tau * self.h * sgn
+            sta = k * np.sqrt(np.abs(s)) * sgn + z
+            z_next = z + tau * h * sgn
         else:
             p = s - tau * z
-            dead = tau * tau * self.h
+            dead = tau * tau * h
             inside = np.abs(p) <= dead
             sigma = np.where(inside, p / dead, np.sign(p))
             excess = np.maximum(np.abs(p) - dead, 0.0)
-            tk = tau * self.k
+            tk = tau * k
             root = 0.5 * (-tk + np.sqrt(tk * tk + 4.0 * excess))  # |s+|^{1/2}
-            z_next = z + tau * self.h * sigma
-            sta = self.k * root * sigma + z_next
-        model = obs.theta_ref_dd - b_hat * obs.theta_d - self.c * obs.theta + self.slope * e_d
+            z_next = z + tau * h * sigma
+            sta = k * root * sigma + z_next
+        model = obs.theta_ref_dd - b_hat * obs.theta_d - self.c * obs.theta + slope * e_d
         u = (model + sta) / self.a
         kappa = self.kappa if kappa_scale is None else self.kappa * kappa_scale
         b_next = b_hat - tau * kappa * obs.theta_d * s

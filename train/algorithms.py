@@ -95,7 +95,8 @@ def zero_last_layer(model: Any, initial_std: float | None = None) -> None:
 def set_initial_mean(model: Any, entries: list[int], value: float) -> None:
     """After :func:`zero_last_layer`: the initial policy's mean action is ``value`` in (-1, 1)
     at ``entries`` of the action (the output layer's bias atanh(value): SAC and TD3 squash
-    with tanh), 0 elsewhere; the warm-up actions are drawn about the same mean.
+    with tanh), 0 elsewhere unless an earlier call set them; the warm-up actions are drawn
+    about the same mean.
 
     Raises:
         ValueError: for PPO (its actions are not squashed) or a value outside (-1, 1).
@@ -110,7 +111,7 @@ def set_initial_mean(model: Any, entries: list[int], value: float) -> None:
                 [m for m in net.mu if isinstance(m, th.nn.Linear)][-1].bias[entries] = math.atanh(value)
         else:
             raise ValueError(f"initial mean action: for SAC and TD3, not {type(model).__name__}")
-    mean = np.zeros(model.action_space.shape, dtype=np.float64)
+    mean = np.zeros(model.action_space.shape, dtype=np.float64) + getattr(model, "warmup_mean", 0.0)
     mean[entries] = value
     model.warmup_mean = mean
 

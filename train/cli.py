@@ -315,9 +315,15 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         zero_last_layer(model, initial_std)
         if hasattr(model, "warmup_std"):
             model.warmup_std = warmup_std
-        if params.get("initial_adaptation") is not None:  # the adaptation channel's entries: b_i
-            entries = [1] if per_joint else list(range(N_JOINTS, 2 * N_JOINTS))  # a joint's (a_i, b_i), or the arm's
-            set_initial_mean(model, entries, float(params["initial_adaptation"]))
+        channels = env.action_space.shape[0] // (1 if per_joint else N_JOINTS)
+        means = {}  # channel -> the actor's initial mean there: b after a, g last (astsmc_gym.residual)
+        if params.get("initial_adaptation") is not None:
+            means[1] = float(params["initial_adaptation"])
+        if params.get("initial_gain") is not None:
+            means[channels - 1] = float(params["initial_gain"])
+        for channel, value in means.items():  # a joint's (a_i, b_i, g_i), or the arm's channel blocks
+            entries = [channel] if per_joint else list(range(channel * N_JOINTS, (channel + 1) * N_JOINTS))
+            set_initial_mean(model, entries, value)
         if teacher is not None:  # the actor will be (or was) cloned: it acts from the first step
             model.warm_started = True
             model.actor_delay = setting(params, "actor_delay")

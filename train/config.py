@@ -17,6 +17,8 @@ Keys are of three kinds:
   ``randomized-validation``; validation seeds only) and ``initial_adaptation`` (b0 in (-1, 1):
   the actor's initial mean of the env's adaptation channel, so the agent starts from a slowed
   adaptation, kappa R^b0, while a zero action stays Table 1's ASTSMC; SAC and TD3),
+  ``initial_gain`` (g0 in (-1, 1): the same for the env's gain channel, the agent starting
+  from the gains G^g0 times Table 1's; SAC and TD3),
   ``best_within_budget`` (``best_model.zip`` is the lowest validation RMS among the
   checkpoints within the validation suite's TV(u) budget, while one is; default false: the
   lowest RMS; :class:`~astsmc_train.callbacks.ValidationCallback`), and a
@@ -112,6 +114,7 @@ PROJECT_KEYS = (
     "scenario",
     "eval_suite",
     "initial_adaptation",
+    "initial_gain",
     "best_within_budget",
     "teacher",
     *TEACHER_KEYS,
@@ -142,6 +145,7 @@ class ResidualEnvKwargs(StrictModel):
     adaptation_range: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
     command_rate_penalty: NonNegative = 0.0
     error_leak_s: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)] = 1.0
+    gain_range: Annotated[float, Field(ge=1, le=1e3, allow_inf_nan=False)] = 1.0
 
 
 class NetArch(StrictModel):
@@ -182,6 +186,7 @@ class TrainConfig(StrictModel):
     scenario: Annotated[str, Field(min_length=1, max_length=64)] = "randomized"
     eval_suite: Annotated[str, Field(min_length=1, max_length=64)] = "randomized-validation"
     initial_adaptation: Annotated[float, Field(gt=-1, lt=1, allow_inf_nan=False)] | None = None
+    initial_gain: Annotated[float, Field(gt=-1, lt=1, allow_inf_nan=False)] | None = None
     teacher: Annotated[str, Field(min_length=1, max_length=64)] | None = None
     teacher_episodes: Annotated[int, Field(ge=1, le=1024)] = 32
     bc_epochs: Annotated[int, Field(ge=1, le=1000)] = 20
@@ -244,15 +249,17 @@ def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], wh
         raise ValueError(f"{where}: joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
     if config.scenario not in PRESETS:
         raise ValueError(f"{where}: scenario: expected one of the presets {sorted(PRESETS)}, got {config.scenario!r}")
-    if config.initial_adaptation is not None:
-        env = config.env_kwargs or ResidualEnvKwargs()
-        if env.adaptation_range <= 1:
-            raise ValueError(
-                f"{where}: initial_adaptation: {config.initial_adaptation!r} needs the adaptation channel "
-                "(env_kwargs: adaptation_range > 1)"
-            )
+    env = config.env_kwargs or ResidualEnvKwargs()
+    for key, value, range_key, channel in (
+        ("initial_adaptation", config.initial_adaptation, "adaptation_range", "adaptation"),
+        ("initial_gain", config.initial_gain, "gain_range", "gain"),
+    ):
+        if value is None:
+            continue
+        if getattr(env, range_key) <= 1:
+            raise ValueError(f"{where}: {key}: {value!r} needs the {channel} channel (env_kwargs: {range_key} > 1)")
         if algo == "ppo":
-            raise ValueError(f"{where}: initial_adaptation: for SAC and TD3 (squashed actions), not PPO")
+            raise ValueError(f"{where}: {key}: for SAC and TD3 (squashed actions), not PPO")
     _check_teacher(config, params, algo, where)
     if config.noise_type is not None and config.noise_std is None:
         raise ValueError(f"{where}: noise_type: 'normal' needs noise_std, the std of the action noise")
@@ -291,6 +298,11 @@ def _check_teacher(config: TrainConfig, params: dict[str, Any], algo: str, where
     if algo != "sac":
         raise ValueError(f"{where}: teacher: the warm start is for SAC, not {algo.upper()}")
     env = config.env_kwargs or ResidualEnvKwargs()
+    if env.gain_range > 1:
+        raise ValueError(
+            f"{where}: teacher: the warm start labels the voltage and adaptation channels only, "
+            f"not the gain channel (env_kwargs: gain_range {env.gain_range!r}; expected 1)"
+        )
     if not env.base or env.residual_power != 1:
         raise ValueError(
             f"{where}: teacher: needs a residual on the ASTSMC (base: true) with residual_power 1, "
