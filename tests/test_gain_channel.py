@@ -141,3 +141,37 @@ def test_the_agent_starts_from_its_initial_gain_and_adaptation(per_joint, tmp_pa
     expected = [0.0, -0.5, 0.25] if per_joint else [0.0] * 3 + [-0.5] * 3 + [0.25] * 3
     np.testing.assert_allclose(a, np.tile(expected, (5, 1)), atol=1e-6)
     assert model.warmup_mean.tolist() == expected
+
+
+def test_the_gain_scales_tool_scores_the_fixed_rival_as_the_channel_acts(capsys):
+    from astsmc_eval.analysis.gain_scales import main
+    from astsmc_gym import metrics
+    from astsmc_gym.suites import get_suite
+
+    suite = get_suite("realistic-validation").head(1)
+    # the channel at a constant g = 1/2 with G = 4 (2x the gains) and the adaptation at b = -1/2
+    # with R = 1e4 (1/100 of kappa), run through the env as an agent acts
+    env = gym.make(RID, scenario=suite.scenario, gain_range=4.0, adaptation_range=1e4, **suite.env_settings)
+    err, u, _ = traces(env, suite.seeds[0], Constant([0, 0, 0, -0.5, -0.5, -0.5, 0.5, 0.5, 0.5]))
+    assert (
+        main(["--suite", "realistic-validation", "--episodes", "1", "--scales", "1", "2", "--kappa-scales", "0.01"])
+        == 0
+    )
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
+    assert [r[:2] for r in rows] == [["1", "0.01"], ["2", "0.01"]]
+    assert rows[1][2] == f"{float(metrics.rms_score(err).mean()):.3f}"
+    assert rows[1][3] == f"{float(metrics.tv_rate(u, suite.env_settings['dt']).mean()):.1f}"
+    assert rows[0][2] != rows[1][2]
+
+
+def test_the_gain_scales_tool_refuses_a_test_suite_and_a_bad_factor(capsys):
+    from astsmc_eval.analysis.gain_scales import main
+
+    for argv, message in (
+        (["--suite", "realistic-test"], "seed 4000000 is not a validation seed"),
+        (["--scales", "0"], "expected a number from 0.001 to 1000, got '0'"),
+        (["--kappa-scales", "nan"], "expected a number from 0.001 to 1000, got 'nan'"),
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1

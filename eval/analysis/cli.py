@@ -28,6 +28,10 @@ TOOLS = {
         "astsmc_eval.analysis.reward_terms",
         "each term of a residual agent's reward, per decision, on a suite",
     ),
+    "gain-scales": (
+        "astsmc_eval.analysis.gain_scales",
+        "Table 1's ASTSMC with fixed factors on its gains (a gain schedule's rival)",
+    ),
     "residual-probe": ("astsmc_eval.analysis.residual_probe", "hand-written residuals on ASTSMC (bang-off, oracle)"),
     "training-figures": (
         "astsmc_eval.analysis.training_figures",
