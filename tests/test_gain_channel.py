@@ -175,3 +175,26 @@ def test_the_gain_scales_tool_refuses_a_test_suite_and_a_bad_factor(capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1
+
+
+def test_reward_terms_report_the_gain_factor_and_its_step():
+    pytest.importorskip("stable_baselines3")
+    from astsmc_eval.analysis import reward_terms as tool
+    from astsmc_gym.residual_env import residual_settings
+
+    settings = residual_settings(residual_limit=1.0, gain_range=4.0, decision_period=5)
+
+    class Alternating:  # g = (0.5, 0.5, 0) then (0.5, -0.5, 0) ...: factors (2, 2 or 1/2, 1)
+        calls = 0
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            Alternating.calls += 1
+            g = [0.5, 0.5 if self.calls % 2 else -0.5, 0.0]
+            return np.tile(np.array([0, 0, 0, *g], dtype=np.float32), (len(obs), 1)), None
+
+    t = tool.agent_terms(Alternating(), settings, "realistic-validation", 2)
+    assert t.actions.factor_median is None  # no adaptation channel
+    # joint 2's factor is 1/2 at 2000 decisions and 2 at 2000: the median is their mean
+    np.testing.assert_array_equal(t.actions.gain_median, [2.0, 1.25, 1.0])
+    # joint 2 steps by 1.5 at every decision but an episode's first
+    np.testing.assert_allclose(t.actions.gain_step, [0.0, 1.5, 0.0])

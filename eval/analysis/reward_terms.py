@@ -13,7 +13,9 @@ Beneath the terms it prints what the agent does on those decisions, per joint: t
 mean size mean |r_i| [V] and mean step mean |r_i[k] - r_i[k-1]| [V] between consecutive
 decisions, and, with the adaptation channel, the median of the factor R^min(b_i, 0) on Table 1's
 adaptation gain and the share of decisions at which it is above 0.1 (an adaptation within 10x
-of Table 1's fast one, whose chattering the residual's rate penalty does not see).
+of Table 1's fast one, whose chattering the residual's rate penalty does not see); with the
+gain channel, the median of the factor G^g_i on Table 1's n, mu and eta and its mean step
+between consecutive decisions (a schedule that switches the gains moves the command).
 
 Run: ``astsmc-analysis reward-terms runs/x/best_model.zip [--suite realistic-validation] [--episodes 16]``.
 """
@@ -43,13 +45,16 @@ class Actions(NamedTuple):
     """What the agent did per joint, arrays ``(3,)``: the residual's mean size [V] and mean step
     between consecutive decisions of an episode [V]; with the adaptation channel, the median
     factor R^min(b, 0) on the base's adaptation gain and the share of decisions with it above
-    :data:`FAST` (both None without the channel).
+    :data:`FAST` (both None without the channel); with the gain channel, the median factor G^g
+    on the base's gains and its mean step between consecutive decisions (None without it).
     """
 
     residual_v: np.ndarray
     step_v: np.ndarray
     factor_median: np.ndarray | None
     fast_share: np.ndarray | None
+    gain_median: np.ndarray | None = None
+    gain_step: np.ndarray | None = None
 
 
 class Terms(NamedTuple):
@@ -89,7 +94,8 @@ def agent_terms(agent: Any, settings: ResidualSettings, suite: str, episodes: in
     total, count = 0.0, 0
     live = np.ones(s.episodes, dtype=bool)
     size, steps, stepped, factors = np.zeros(N_JOINTS), np.zeros(N_JOINTS), 0, []
-    prev = None
+    gains, gain_steps = [], np.zeros(N_JOINTS)
+    prev = prev_gain = None
     while live.any():
         action, _ = agent.predict(obs, deterministic=True)
         obs, reward, term, trunc, info = env.step(np.asarray(action, dtype=np.float32))
@@ -100,6 +106,11 @@ def agent_terms(agent: Any, settings: ResidualSettings, suite: str, episodes: in
             stepped += int(live.sum())
         if "kappa_scale" in info:
             factors.append(info["kappa_scale"][live])
+        if "gain_scale" in info:
+            gains.append(info["gain_scale"][live])
+            if prev_gain is not None:
+                gain_steps += np.abs(info["gain_scale"] - prev_gain)[live].sum(axis=0)
+            prev_gain = info["gain_scale"]
         prev = r
         for k in TERMS:
             sums[k] += float(info[f"reward_{k}"][live].sum())
@@ -112,6 +123,8 @@ def agent_terms(agent: Any, settings: ResidualSettings, suite: str, episodes: in
         steps / max(stepped, 1),
         None if factor is None else np.median(factor, axis=0),
         None if factor is None else (factor > FAST).mean(axis=0),
+        np.median(np.concatenate(gains), axis=0) if gains else None,
+        gain_steps / max(stepped, 1) if gains else None,
     )
     weights = {
         "error": 1.0,
@@ -145,13 +158,16 @@ def body(args: Any) -> int:
     print(f"{'reward':<8} {'':>8} {t.reward:>18.5f}")
     a = t.actions
     print(f"{'joint':<8} {'mean |r| [V]':>13} {'mean step [V]':>14}", end="")
-    print(f" {'median R^min(b,0)':>18} {f'share > {FAST:g}':>11}" if a.factor_median is not None else "")
+    if a.factor_median is not None:
+        print(f" {'median R^min(b,0)':>18} {f'share > {FAST:g}':>11}", end="")
+    print(f" {'median G^g':>11} {'its step':>9}" if a.gain_median is not None else "")
     for i in range(N_JOINTS):
         print(f"{i + 1:<8} {a.residual_v[i]:>13.4f} {a.step_v[i]:>14.4f}", end="")
         if a.factor_median is not None and a.fast_share is not None:
-            print(f" {a.factor_median[i]:>18.3g} {a.fast_share[i]:>11.1%}")
-        else:
-            print()
+            print(f" {a.factor_median[i]:>18.3g} {a.fast_share[i]:>11.1%}", end="")
+        if a.gain_median is not None and a.gain_step is not None:
+            print(f" {a.gain_median[i]:>11.3g} {a.gain_step[i]:>9.3g}", end="")
+        print()
     return 0
 
 
