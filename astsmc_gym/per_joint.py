@@ -33,7 +33,8 @@ is at 13-15 (16 entries).
 
 With the residual env's adaptation channel (``adaptation_range`` > 1, actions ``(6,)``: the
 voltages a, then the adaptation channel b), the per-joint policy returns two actions, (a_i,
-b_i), and the arm's action is (a_1, a_2, a_3, b_1, b_2, b_3).
+b_i), and the arm's action is (a_1, a_2, a_3, b_1, b_2, b_3). The gain channel
+(``gain_range`` > 1) adds g_i last in the same way: one action per channel and joint.
 
 Its reward is joint i's share of the residual env's reward: -mean_k (e_i[k] / 10 deg)^2 minus
 ``rate_penalty * |r_i - r_prev,i| / residual_limit``; the mean of the three is the residual

@@ -35,7 +35,8 @@ Both take the base env's arguments (``scenario``, ``dt``, ``u_max``, ``obs_noise
   :mod:`astsmc_baselines.residual`; the classes here need the argument.
 
 Action: ``Box(-1, 1, (3 channels,), float32)``: the voltage a, then b with the adaptation
-channel, then g with the gain channel; beyond the bounds it is clipped. A zero action reproduces ASTSMC exactly.
+channel, then g with the gain channel; beyond the bounds it is clipped. A zero action
+reproduces ASTSMC exactly.
 """
 
 from __future__ import annotations

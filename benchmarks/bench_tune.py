@@ -31,8 +31,16 @@ Prints, for each W (the min over ``--repeats`` rounds of each time):
 PASS/FAIL is against overhead(2) < 10 % for the sweep proper; the exit status is 0 either way
 unless ``--check`` is given. The machine is shared: the load average at start and end is printed.
 
+Paired rounds (``--repeats`` R >= 2): the machine's speed drifts from minute to minute, by as
+much as the goal, so a run's min over rounds mixes phases. Each round's overhead is its own
+(its Ray sweep against the serial reference that bracketed it, and against the plain processes
+that ran just after it), and the bench prints their mean with a 95 % Student t interval over
+the rounds. The verdict is then PASS when the whole interval of the 2-worker overhead lies
+below the goal, FAIL when it lies above, and UNDECIDED when it straddles it. Short rounds
+(``--trials 16``) and ``--workers 2`` (skip W = 1) give more rounds for the same time.
+
 Run: ``python benchmarks/bench_tune.py [--trials 16] [--episodes 100] [--method pid-bandwidth]
-[--repeats 1] [--check]``.
+[--repeats 1] [--workers 1 2] [--check]``.
 """
 
 from __future__ import annotations
@@ -56,6 +64,7 @@ from astsmc_eval import sweep, tune
 from astsmc_eval.io import write_json_atomic
 from astsmc_eval.ray_cluster import one_thread, ray_session
 from astsmc_eval.sweep import TrialRecord, make_study, run_sweep
+from astsmc_gym.metrics import ci95
 from astsmc_gym.suites import VALIDATION_TWINS
 
 GOAL = 0.10  #: overhead of Ray at 2 workers against ideal scaling of one process
@@ -231,8 +240,9 @@ def main() -> int:
     p.add_argument("--suites", nargs="+", default=[s.stem for s in VALIDATION_TWINS.values()])
     p.add_argument("--episodes", type=int, default=100, help="episodes per suite (default 100)")
     p.add_argument("--trials", type=int, default=16)
-    p.add_argument("--repeats", type=int, default=1, help="rounds; each time is the min over them")
-    p.add_argument("--check", action="store_true", help="exit 1 when the 2-worker overhead misses the goal")
+    p.add_argument("--repeats", type=int, default=1, help="rounds; each time is the min over them, and >= 2 pairs them")
+    p.add_argument("--workers", type=int, nargs="+", default=[1, 2], choices=[1, 2], help="W to run (default 1 2)")
+    p.add_argument("--check", action="store_true", help="exit 1 unless the 2-worker overhead passes the goal")
     p.add_argument(
         "--tune-cache",
         action="store_true",
@@ -250,10 +260,10 @@ def main() -> int:
         f"{args.method}: {args.trials} trials x {len(setup.suites)} suites ({episodes} episodes a trial); "
         f"ASTSMC reference {time.perf_counter() - t:.1f} s"
     )
-    runs: dict[int, list[dict[str, Any]]] = {1: [], 2: []}
+    runs: dict[int, list[dict[str, Any]]] = {w: [] for w in sorted(set(args.workers))}
     with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp:
         for r in range(args.repeats):
-            for w in (1, 2):
+            for w in runs:
                 ref = Serial(setup, args.trials, w)
                 first = args.trials // (2 * w) * w  # the first half of the batches, before the sweep
                 ref.run(first)
@@ -297,19 +307,54 @@ def main() -> int:
                 f"{b['serial'] / b['plain']:.2f}x one process (the machine's own scaling now); "
                 f"Ray against them {b['sweep'] / b['plain'] - 1:+.1%}"
             )
-    over2 = best[2]["sweep"] / (best[2]["serial"] / 2) - 1
-    print(
-        f"scaling 1 -> 2 workers: wall_ray(1) / wall_ray(2) = {best[1]['sweep'] / best[2]['sweep']:.2f} "
-        f"(ideal 2.00; with ray.init {(best[1]['sweep'] + best[1]['init']) / (best[2]['sweep'] + best[2]['init']):.2f})"
-    )
-    verdict = "PASS" if over2 < GOAL else "FAIL"
-    print(f"{verdict}: overhead at 2 workers {over2:+.1%} (goal < {GOAL:.0%}, the sweep proper)")
+    if 1 in best and 2 in best:
+        b1, b2 = best[1], best[2]
+        print(
+            f"scaling 1 -> 2 workers: wall_ray(1) / wall_ray(2) = {b1['sweep'] / b2['sweep']:.2f} "
+            f"(ideal 2.00; with ray.init {(b1['sweep'] + b1['init']) / (b2['sweep'] + b2['init']):.2f})"
+        )
+    w = max(runs)
+    over = best[w]["sweep"] / (best[w]["serial"] / w) - 1
+    verdict = "PASS" if over < GOAL else "FAIL"
+    if args.repeats > 1:
+        verdict = paired_summary(runs)
+    else:
+        print(f"{verdict}: overhead at {w} worker(s) {over:+.1%} (goal < {GOAL:.0%} at 2, the sweep proper)")
     load1 = os.getloadavg()
     print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
-    if args.repeats > 1:
-        med = statistics.median(x["sweep"] / (x["serial"] / 2) - 1 for x in runs[2])
-        print(f"(median over rounds of the 2-worker overhead {med:+.1%})")
-    return 1 if args.check and verdict == "FAIL" else 0
+    return 1 if args.check and verdict != "PASS" else 0
+
+
+def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
+    """Print each round's own overheads and their mean with a 95 % interval over the rounds;
+    returns the verdict on the 2-worker overhead (PASS, FAIL or UNDECIDED; module docstring).
+    """
+    verdict, line = "UNDECIDED", ""
+    print("paired rounds: each round's own overhead, mean +- 95 % interval over the rounds (median)")
+    for w, rs in runs.items():
+        kinds = {"against one process / W": [x["sweep"] / (x["serial"] / w) - 1 for x in rs]}
+        if w > 1:
+            kinds["against W plain processes"] = [x["sweep"] / x["plain"] - 1 for x in rs]
+            kinds["(the machine's scaling: one process / W plain)"] = [x["serial"] / x["plain"] for x in rs]
+        for name, values in kinds.items():
+            mean, half, med = statistics.fmean(values), ci95(values), statistics.median(values)
+            if name.startswith("("):  # a ratio, not an overhead
+                summary, cells = f"{mean:.2f}x +- {half:.2f}", " ".join(f"{v:.2f}x" for v in values)
+            else:
+                summary, cells = f"{mean:+.1%} +- {half:.1%} ({med:+.1%})", " ".join(f"{v:+.1%}" for v in values)
+            print(f"W={w} {name}: {summary}; rounds: {cells}")
+            if w == 2 and name.startswith("against one"):
+                if mean + half < GOAL:
+                    verdict = "PASS"
+                elif mean - half > GOAL:
+                    verdict = "FAIL"
+                line = (
+                    f"overhead at 2 workers {mean:+.1%} +- {half:.1%} over {len(values)} rounds (goal < {GOAL:.0%}, "
+                    "the sweep proper; PASS needs the whole interval below it, FAIL above it)"
+                )
+    if line:
+        print(f"{verdict}: {line}")
+    return verdict
 
 
 if __name__ == "__main__":

@@ -117,6 +117,13 @@ def test_a_training_config_takes_the_gain_channel_and_refuses_what_does_not_fit(
         check_config({**base, "env_kwargs": {"gain_range": 5000.0}}, "sac", sb3, "cfg")
     with pytest.raises(ValueError, match="teacher: the warm start labels the voltage and adaptation channels only"):
         check_config({**base, "env_kwargs": {"gain_range": 8.0}, "teacher": "pid-tuned"}, "sac", sb3, "cfg")
+    # and the teacher's labeller itself, for a caller that skips the config
+    from astsmc_eval.policies import make_policy
+    from astsmc_gym.residual_env import residual_settings
+    from astsmc_train.teacher import TeacherResidualPolicy
+
+    with pytest.raises(ValueError, match=r"teacher: labels the voltage and adaptation channels only.*gain_range 8.0"):
+        TeacherResidualPolicy(make_policy("pid-tuned"), residual_settings(gain_range=8.0))
 
 
 @pytest.mark.parametrize("per_joint", [False, True])

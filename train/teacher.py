@@ -117,6 +117,11 @@ class TeacherResidualPolicy(ResidualAgentPolicy):
     def __init__(
         self, teacher: BatchedPolicy, settings: ResidualSettings, teacher_adaptation: float = 0.0, agent: Any = None
     ) -> None:
+        if settings.gain_range > 1.0:
+            raise ValueError(
+                f"teacher: labels the voltage and adaptation channels only, not the gain channel "
+                f"(gain_range {settings.gain_range!r}; expected 1)"
+            )
         if settings.residual_power != 1.0 or not settings.base:
             raise ValueError(
                 f"teacher: needs a residual on the ASTSMC with residual_power 1, got base={settings.base}, "
