@@ -113,6 +113,7 @@ __all__ = [
     "action_channels",
     "adaptation_scale",
     "base_command",
+    "channel_names",
     "default_residual_limit",
     "gain_scale",
     "make_base",
@@ -197,12 +198,17 @@ def make_base(base_factory: BaseFactory | None, dt: float, kappa: float | None) 
     return base_factory(dt, kappa)
 
 
-def action_channels(adaptation_range: float, gain_range: float = 1.0) -> int:
-    """Channels of the action: the voltage a, then the adaptation channel b when
-    ``adaptation_range`` R > 1, then the gain channel g when ``gain_range`` G > 1 (1 to 3);
-    the action has ``3 * channels`` entries.
+def channel_names(adaptation_range: float, gain_range: float = 1.0) -> tuple[str, ...]:
+    """The action's channels in order: ``"voltage"`` (a), then ``"adaptation"`` (b) when
+    ``adaptation_range`` R > 1, then ``"gain"`` (g) when ``gain_range`` G > 1; channel c of
+    joint i is entry 3 c + i of the action (:func:`split_action`).
     """
-    return 1 + int(adaptation_range > 1.0) + int(gain_range > 1.0)
+    return ("voltage",) + ("adaptation",) * (adaptation_range > 1.0) + ("gain",) * (gain_range > 1.0)
+
+
+def action_channels(adaptation_range: float, gain_range: float = 1.0) -> int:
+    """Channels of the action (1 to 3, :func:`channel_names`); it has ``3 * channels`` entries."""
+    return len(channel_names(adaptation_range, gain_range))
 
 
 def gain_scale(g: np.ndarray, gain_range: float) -> np.ndarray:

@@ -313,12 +313,12 @@ def main() -> int:
             f"scaling 1 -> 2 workers: wall_ray(1) / wall_ray(2) = {b1['sweep'] / b2['sweep']:.2f} "
             f"(ideal 2.00; with ray.init {(b1['sweep'] + b1['init']) / (b2['sweep'] + b2['init']):.2f})"
         )
-    w = max(runs)
-    over = best[w]["sweep"] / (best[w]["serial"] / w) - 1
-    verdict = "PASS" if over < GOAL else "FAIL"
     if args.repeats > 1:
         verdict = paired_summary(runs)
     else:
+        w = max(runs)
+        over = best[w]["sweep"] / (best[w]["serial"] / w) - 1
+        verdict = "PASS" if over < GOAL else "FAIL"
         print(f"{verdict}: overhead at {w} worker(s) {over:+.1%} (goal < {GOAL:.0%} at 2, the sweep proper)")
     load1 = os.getloadavg()
     print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")

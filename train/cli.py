@@ -40,6 +40,7 @@ from astsmc_eval.cli import Parser, bounded_int, run
 from astsmc_eval.io import check_writable, write_atomic, write_with
 from astsmc_gym import RESIDUAL_ENV_ID
 from astsmc_gym.params import DT, N_JOINTS
+from astsmc_gym.residual import channel_names
 from astsmc_gym.suites import TRAIN_SEEDS, VALIDATION_SUITE, Suite, check_training_seeds
 from astsmc_train.config import MAX_BUDGET, PROJECT_KEYS, PROJECT_ONLY_KEYS, setting
 
@@ -315,12 +316,11 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         zero_last_layer(model, initial_std)
         if hasattr(model, "warmup_std"):
             model.warmup_std = warmup_std
-        channels = env.action_space.shape[0] // (1 if per_joint else N_JOINTS)
-        means = {}  # channel -> the actor's initial mean there: b after a, g last (astsmc_gym.residual)
-        if params.get("initial_adaptation") is not None:
-            means[1] = float(params["initial_adaptation"])
-        if params.get("initial_gain") is not None:
-            means[channels - 1] = float(params["initial_gain"])
+        names = channel_names(residual.adaptation_range, residual.gain_range)
+        means = {}  # channel -> the actor's initial mean there
+        for name, key in (("adaptation", "initial_adaptation"), ("gain", "initial_gain")):
+            if params.get(key) is not None:
+                means[names.index(name)] = float(params[key])
         for channel, value in means.items():  # a joint's (a_i, b_i, g_i), or the arm's channel blocks
             entries = [channel] if per_joint else list(range(channel * N_JOINTS, (channel + 1) * N_JOINTS))
             set_initial_mean(model, entries, value)

@@ -44,7 +44,7 @@ from astsmc_gym.evaluation import rollout
 from astsmc_gym.params import DT, N_JOINTS
 from astsmc_gym.per_joint import split_joints
 from astsmc_gym.policy import BatchedPolicy
-from astsmc_gym.residual import ResidualAgentPolicy, action_channels, adaptation_scale, base_command
+from astsmc_gym.residual import ResidualAgentPolicy, adaptation_scale, base_command
 from astsmc_gym.residual_env import ResidualSettings
 from astsmc_gym.suites import TRAIN_SEEDS, check_training_seeds
 from astsmc_train.algorithms import clone_loss
@@ -158,10 +158,11 @@ class TeacherResidualPolicy(ResidualAgentPolicy):
         u_teacher, teacher_state = self.teacher.control(obs, tuple(teacher_state))
         z, b_hat, count = own[0], own[1], own[4]
         b = np.full((len(u_teacher), N_JOINTS), self.b_teacher)
-        scale = adaptation_scale(b, self.adaptation_range) if self.channels == 2 else None
+        adapting = self.adaptation_range > 1.0
+        scale = adaptation_scale(b, self.adaptation_range) if adapting else None
         u_base, _ = base_command(self.controller, obs, (z, b_hat), scale)  # the command at b_T, not applied
         a = np.clip((u_teacher - u_base) / self.limit_v, -1.0, 1.0)
-        self.labeller.pending = np.concatenate((a, b), axis=1) if self.channels == 2 else a
+        self.labeller.pending = np.concatenate((a, b), axis=1) if adapting else a
         self.labeller.decide = count[:, 0] % self.period == 0
         u, own = super().control(obs, own)
         return u, (*own, *teacher_state)
@@ -293,7 +294,7 @@ def warm_start(
     :class:`~astsmc_train.algorithms.TeacherAnchorMixin`).
     """
     t0 = time.perf_counter()
-    channels = action_channels(settings.adaptation_range)
+    channels = settings.action_size // N_JOINTS
     span = episodes * (dagger_rounds + 2)  # the first rollout, the rounds' and the last check's
     start = TEACHER_SEEDS.start + member * span
     if start + span > TEACHER_SEEDS.stop:
