@@ -25,6 +25,9 @@ Prints, for each W (the min over ``--repeats`` rounds of each time):
 * the sweep proper (``run_sweep``, Ray already running) and the serial loop: trials per minute;
 * overhead(W) = wall_ray(W) / (wall_serial(W) / W) - 1, ideal linear scaling as the reference,
   for the sweep proper and with start-up included; the scaling wall_ray(1) / wall_ray(2);
+* the machine alone (:func:`machine_probe`, at W = 2): the slowdown of W copies of a pure-Python
+  loop run at once against one copy alone, no Ray and no project code. On cores that scale
+  perfectly it is 0; it is the floor of the goal's figure on this machine, whatever the engine;
 * where the time went: the trials' own time in the workers (Tune's ``time_total_s``) against
   the same trials here, the driver's CPU time and that of Ray's own processes (GCS, raylet, ...).
 
@@ -200,6 +203,37 @@ def _plain_trial(method: str, params: dict[str, Any], suites: list[Any], referen
     return tune.report(tune.evaluate(lambda s: m.policy(values, s), suites), suites, reference, MARGIN)["objective"]
 
 
+KERNEL_N = 20_000_000  #: iterations of the machine probe's pure-Python loop (about 1-2 s here)
+
+
+def _kernel(n: int = KERNEL_N) -> float:
+    """A pure-Python integer loop, no memory traffic and no library: its wall time [s]."""
+    t, x = time.perf_counter(), 0
+    for i in range(n):
+        x += i * i
+    return time.perf_counter() - t
+
+
+def machine_probe(workers: int, pairs: int = 3) -> float:
+    """The machine's own cost of running ``workers`` busy processes at once, with no engine and
+    no project code: the slowdown of a pure-Python loop (:func:`_kernel`) when ``workers`` copies
+    run together against one copy alone, mean over ``pairs`` alternations, as a fraction
+    (0 on cores that scale perfectly). Processes are started (and warmed) before timing.
+
+    This is the floor of the goal's figure: overhead(W) against the one-process time divided
+    by W cannot be lower on this machine than what this kernel shows, whatever the engine.
+    """
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        list(pool.map(_kernel, [1000] * workers))  # start and warm every process
+        ratios = []
+        for _ in range(pairs):
+            alone = pool.submit(_kernel).result()
+            together = max(f.result() for f in [pool.submit(_kernel) for _ in range(workers)])
+            ratios.append(together / alone - 1)
+    return statistics.fmean(ratios)
+
+
 def plain(setup: Setup, records: list[TrialRecord], workers: int) -> float:
     """Wall time of the same trials in ``workers`` spawned processes without Ray, batch by batch
     (the machine's own scaling; process start-up and imports included); asserts the objectives.
@@ -273,6 +307,7 @@ def main() -> int:
                 records = ray.pop("records")
                 ref.check(records)
                 ray["plain"] = plain(setup, records, w) if w > 1 else sum(ref.walls)
+                ray["machine"] = machine_probe(w) if w > 1 else 0.0
                 drift = (ref.walls[1] / (args.trials - first)) / (ref.walls[0] / first) - 1 if first else 0.0
                 runs[w].append({**ray, "serial": sum(ref.walls), "serial_trial_time": ref.trial_time, "drift": drift})
                 x = runs[w][-1]
@@ -280,11 +315,16 @@ def main() -> int:
                     f"  round {r + 1}, W={w}: ray.init {x['init']:.1f} s, sweep {x['sweep']:.1f} s, "
                     f"shutdown {x['shutdown']:.1f} s; same trials in one process {x['serial']:.1f} s "
                     f"({ref.walls[0]:.1f} s before the sweep, {ref.walls[1]:.1f} s after: {drift:+.1%} per trial)"
-                    + (f", in {w} plain processes {x['plain']:.1f} s" if w > 1 else "")
+                    + (
+                        f", in {w} plain processes {x['plain']:.1f} s; the machine alone (pure-Python loop, "
+                        f"{w} at once against one) {x['machine']:+.1%}"
+                        if w > 1
+                        else ""
+                    )
                     + f" (objectives equal); load {os.getloadavg()[0]:.2f}",
                     flush=True,
                 )
-    best = {w: {k: min(x[k] for x in rs) for k in rs[0] if k != "drift"} for w, rs in runs.items()}
+    best = {w: {k: min(x[k] for x in rs) for k in rs[0] if k not in ("drift", "machine")} for w, rs in runs.items()}
     n = args.trials
     print(f"min over {args.repeats} round(s) of each time:")
     for w, b in best.items():
@@ -305,7 +345,8 @@ def main() -> int:
             print(
                 f"     the same trials in {w} plain processes (no Ray): {b['plain']:.1f} s, "
                 f"{b['serial'] / b['plain']:.2f}x one process (the machine's own scaling now); "
-                f"Ray against them {b['sweep'] / b['plain'] - 1:+.1%}"
+                f"Ray against them {b['sweep'] / b['plain'] - 1:+.1%}; the machine alone "
+                f"{statistics.fmean(x['machine'] for x in runs[w]):+.1%} (mean over rounds)"
             )
     if 1 in best and 2 in best:
         b1, b2 = best[1], best[2]
@@ -336,6 +377,7 @@ def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
         if w > 1:
             kinds["against W plain processes"] = [x["sweep"] / x["plain"] - 1 for x in rs]
             kinds["(the machine's scaling: one process / W plain)"] = [x["serial"] / x["plain"] for x in rs]
+            kinds["the machine alone: W pure-Python loops at once against one"] = [x["machine"] for x in rs]
         for name, values in kinds.items():
             mean, half, med = statistics.fmean(values), ci95(values), statistics.median(values)
             if name.startswith("("):  # a ratio, not an overhead
@@ -354,6 +396,14 @@ def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
                 )
     if line:
         print(f"{verdict}: {line}")
+    if 2 in runs:
+        probe = [x["machine"] for x in runs[2]]
+        low = statistics.fmean(probe) - ci95(probe)
+        if low > GOAL:
+            print(
+                f"the machine alone is over the goal (its interval's low end {low:+.1%}): no engine can pass "
+                "against the one-process time halved on this machine now"
+            )
     return verdict
 
 
