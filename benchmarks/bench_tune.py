@@ -29,7 +29,8 @@ Prints, for each W (the min over ``--repeats`` rounds of each time):
   loop run at once against one copy alone, no Ray and no project code. On cores that scale
   perfectly it is 0; it is the floor of the goal's figure on this machine, whatever the engine;
 * where the time went: the trials' own time in the workers (Tune's ``time_total_s``) against
-  the same trials here, the driver's CPU time and that of Ray's own processes (GCS, raylet, ...).
+  the same trials here and in the plain processes, the driver's CPU time and that of Ray's own
+  processes (GCS, raylet, ...).
 
 PASS/FAIL is against overhead(2) < 10 % for the sweep proper; the exit status is 0 either way
 unless ``--check`` is given. The machine is shared: the load average at start and end is printed.
@@ -196,11 +197,16 @@ class Serial:
             assert rec.objective == value, f"trial {rec.number}: serial objective {value!r} != Ray's {rec.objective!r}"
 
 
-def _plain_trial(method: str, params: dict[str, Any], suites: list[Any], reference: Any) -> float:
-    """One trial in a plain worker process: its objective."""
+def _plain_trial(method: str, params: dict[str, Any], suites: list[Any], reference: Any) -> tuple[float, float]:
+    """One trial in a plain worker process: its objective and its own time [s] (as Tune's
+    ``time_total_s`` counts a trial in Ray's workers: the evaluation and the report).
+    """
+    t = time.perf_counter()
     m = tune.METHODS[method]
     values = tune.method_space(m, None).values(params)
-    return tune.report(tune.evaluate(lambda s: m.policy(values, s), suites), suites, reference, MARGIN)["objective"]
+    result = tune.evaluate(lambda s: m.policy(values, s), suites)
+    objective = tune.report(result, suites, reference, MARGIN)["objective"]
+    return objective, time.perf_counter() - t
 
 
 KERNEL_N = 20_000_000  #: iterations of the machine probe's pure-Python loop (about 1-2 s here)
@@ -234,11 +240,12 @@ def machine_probe(workers: int, pairs: int = 3) -> float:
     return statistics.fmean(ratios)
 
 
-def plain(setup: Setup, records: list[TrialRecord], workers: int) -> float:
+def plain(setup: Setup, records: list[TrialRecord], workers: int) -> tuple[float, float]:
     """Wall time of the same trials in ``workers`` spawned processes without Ray, batch by batch
-    (the machine's own scaling; process start-up and imports included); asserts the objectives.
+    (the machine's own scaling; process start-up and imports included), and the trials' own
+    time in those processes [s]; asserts the objectives.
     """
-    t0 = time.perf_counter()
+    t0, own = time.perf_counter(), 0.0
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(workers, mp_context=ctx, initializer=one_thread) as pool:
         for b in range(0, len(records), workers):
@@ -247,8 +254,10 @@ def plain(setup: Setup, records: list[TrialRecord], workers: int) -> float:
                 pool.submit(_plain_trial, setup.method.name, r.params, setup.suites, setup.reference) for r in batch
             ]
             for f, rec in zip(futures, batch, strict=True):
-                assert f.result() == rec.objective, f"trial {rec.number}: plain objective != Ray's"
-    return time.perf_counter() - t0
+                objective, seconds = f.result()
+                assert objective == rec.objective, f"trial {rec.number}: plain objective != Ray's"
+                own += seconds
+    return time.perf_counter() - t0, own
 
 
 @contextlib.contextmanager
@@ -306,7 +315,9 @@ def main() -> int:
                 ref.run(args.trials - first)
                 records = ray.pop("records")
                 ref.check(records)
-                ray["plain"] = plain(setup, records, w) if w > 1 else sum(ref.walls)
+                ray["plain"], ray["plain_trial_time"] = (
+                    plain(setup, records, w) if w > 1 else (sum(ref.walls), ref.trial_time)
+                )
                 ray["machine"] = machine_probe(w) if w > 1 else 0.0
                 drift = (ref.walls[1] / (args.trials - first)) / (ref.walls[0] / first) - 1 if first else 0.0
                 runs[w].append({**ray, "serial": sum(ref.walls), "serial_trial_time": ref.trial_time, "drift": drift})
@@ -316,7 +327,9 @@ def main() -> int:
                     f"shutdown {x['shutdown']:.1f} s; same trials in one process {x['serial']:.1f} s "
                     f"({ref.walls[0]:.1f} s before the sweep, {ref.walls[1]:.1f} s after: {drift:+.1%} per trial)"
                     + (
-                        f", in {w} plain processes {x['plain']:.1f} s; the machine alone (pure-Python loop, "
+                        f", in {w} plain processes {x['plain']:.1f} s; the trials' own time {x['trial_time']:.1f} s "
+                        f"in Ray's workers, {x['plain_trial_time']:.1f} s in the plain processes; the machine alone "
+                        "(pure-Python loop, "
                         f"{w} at once against one) {x['machine']:+.1%}"
                         if w > 1
                         else ""
@@ -345,7 +358,9 @@ def main() -> int:
             print(
                 f"     the same trials in {w} plain processes (no Ray): {b['plain']:.1f} s, "
                 f"{b['serial'] / b['plain']:.2f}x one process (the machine's own scaling now); "
-                f"Ray against them {b['sweep'] / b['plain'] - 1:+.1%}; the machine alone "
+                f"Ray against them {b['sweep'] / b['plain'] - 1:+.1%}; the trials' own time there "
+                f"{b['plain_trial_time']:.1f} s (Ray's workers against them "
+                f"{b['trial_time'] / b['plain_trial_time'] - 1:+.1%}); the machine alone "
                 f"{statistics.fmean(x['machine'] for x in runs[w]):+.1%} (mean over rounds)"
             )
     if 1 in best and 2 in best:
@@ -377,6 +392,9 @@ def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
         if w > 1:
             kinds["against W plain processes"] = [x["sweep"] / x["plain"] - 1 for x in rs]
             kinds["(the machine's scaling: one process / W plain)"] = [x["serial"] / x["plain"] for x in rs]
+            kinds["the trials' own time, Ray's workers against W plain processes"] = [
+                x["trial_time"] / x["plain_trial_time"] - 1 for x in rs
+            ]
             kinds["the machine alone: W pure-Python loops at once against one"] = [x["machine"] for x in rs]
         for name, values in kinds.items():
             mean, half, med = statistics.fmean(values), ci95(values), statistics.median(values)
