@@ -80,10 +80,23 @@ class ThreeDofArmVectorEnv(VectorEnv):
         self._b = np.zeros((self.num_envs, N_JOINTS))
         self._params: dict[str, np.ndarray] = {}  #: each sub-env's true parameters (privileged)
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
+        self._time = np.zeros(self.num_envs)  #: time into each sub-env's episode [s]
         self._mask = np.ones(self.num_envs, dtype=bool)
         self._started = False
         self._last_obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=np.float32)
         self._renderer: Any = None
+
+    @property
+    def episode_params(self) -> dict[str, np.ndarray]:
+        """Every sub-env's true parameters now, a dict of read-only ``(num_envs, 3)`` arrays
+        (privileged: for oracles and asymmetric critics; what ``info["params"]`` hands out).
+        """
+        return self._params
+
+    @property
+    def episode_time(self) -> np.ndarray:
+        """Time into each sub-env's episode [s], ``(num_envs,)`` (a copy)."""
+        return np.array(self._time, dtype=np.float64)
 
     def _spaces(self) -> tuple[spaces.Box, spaces.Box]:
         """Action and observation space of one sub-env (a derived env may change them)."""

@@ -244,6 +244,13 @@ def killed_after(run: Path, steps: int, into: Path) -> Path:
     [
         # per-joint SAC (sac.yml): 12 timesteps a decision; learning starts at 120, checkpoints every 240
         ("sac", {"learning_starts": 120, "checkpoint_freq": 240, "eval_freq": 240}, 720, 240),
+        # the same with the asymmetric critic (astsmc_train.asymmetric): privileged entries in the buffer
+        (
+            "sac",
+            {"learning_starts": 120, "checkpoint_freq": 240, "eval_freq": 240, "privileged_critic": True},
+            720,
+            240,
+        ),
         # TD3 (td3.yml: normal action noise, from numpy's global generator) on 4 episodes
         ("td3", {"learning_starts": 40, "checkpoint_freq": 120, "eval_freq": 120}, 360, 120),
         # PPO on 4 episodes: rollouts of 4 x 32 steps, checkpoints every 256
@@ -307,8 +314,8 @@ def test_resume_after_sigkill_continues_from_the_last_checkpoint(tmp_path):
     assert_same_run(out, reference)
 
 
-@pytest.mark.parametrize("per_joint", [False, True])
-def test_the_episode_record_replays_the_env_bit_for_bit(per_joint):
+@pytest.mark.parametrize(("per_joint", "privileged"), [(False, False), (True, False), (True, True), (False, True)])
+def test_the_episode_record_replays_the_env_bit_for_bit(per_joint, privileged):
     """Episodes that fail at different times (pure RL pushed hard) with measurement noise: a
     fresh env, and one already used (as after a failed resume), put back by replaying the
     record at step 250, go on exactly as the original env, step by step.
@@ -318,7 +325,7 @@ def test_the_episode_record_replays_the_env_bit_for_bit(per_joint):
 
     def make():
         venv = make_residual_vector_env(num_envs=5, base=False, decision_period=20, obs_noise=0.05)
-        env = PerJointVecEnv(venv) if per_joint else NativeVecEnv(venv)
+        env = PerJointVecEnv(venv, privileged=privileged) if per_joint else NativeVecEnv(venv, privileged=privileged)
         env.seed(11)
         return env
 

@@ -27,6 +27,7 @@ from astsmc_gym import metrics
 from astsmc_gym.evaluation import rollout
 from astsmc_gym.residual_env import ResidualSettings
 from astsmc_gym.suites import Suite, check_training_seeds
+from astsmc_train.asymmetric import evaluated_model
 from astsmc_train.files import MAX_VALIDATION_BYTES, describe, read_json
 
 __all__ = ["MAX_VALIDATIONS", "SpeedCallback", "ValidationCallback", "check_validation_state"]
@@ -128,7 +129,8 @@ class ValidationCallback(BaseCallback):
 
     def validate(self) -> float:
         """Score the current agent, log it, and save it if it is the best so far."""
-        policy = agent_policy(self.model, self.residual, self.dt, self.per_joint)
+        model = evaluated_model(self.model)  # an asymmetric model's actor alone, as the run hands it out
+        policy = agent_policy(model, self.residual, self.dt, self.per_joint)
         r = rollout(policy, self.suite.scenario, self.suite.seeds, **{**self.suite.env_settings, "dt": self.dt})
         score = float(metrics.rms_score(r.error).mean())
         point = {
@@ -142,7 +144,7 @@ class ValidationCallback(BaseCallback):
         self.logger.record("eval/rms_deg", score)
         self.logger.record("eval/tv_u", point["tv_u"])
         if self.better(point, self.state["best"]):
-            write_with(self.out / "best_model.zip", lambda tmp: self.model.save(tmp))
+            write_with(self.out / "best_model.zip", lambda tmp: model.save(tmp))
             self.state["best"] = point
         write_json_atomic(self.out / "validation.json", self.state)
         return score

@@ -279,7 +279,12 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         raise ValueError(f"per_joint: expected true or false, got {per_joint!r}")
     if params.get("joint_weights") is not None and not per_joint:
         raise ValueError("joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
-    env = VecMonitor(PerJointVecEnv(venv, params.get("joint_weights")) if per_joint else NativeVecEnv(venv))
+    privileged = bool(setting(params, "privileged_critic"))
+    env = VecMonitor(
+        PerJointVecEnv(venv, params.get("joint_weights"), privileged=privileged)
+        if per_joint
+        else NativeVecEnv(venv, privileged=privileged)
+    )
     periods_per_step = residual.decision_period * n_envs / env.num_envs  # control periods per SB3 timestep
     cls = ALGORITHMS[args.algo]
     saved = copy.deepcopy(params)  # SB3 adds entries to the policy_kwargs it is given
@@ -305,8 +310,15 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
         if std is not None:
             dims = env.action_space.shape[0]
             kwargs["action_noise"] = NormalActionNoise(mean=[0.0] * dims, sigma=[std] * dims)
+        policy: Any = saved["policy"]
+        if privileged:  # the critics read the privileged entries after the actor's
+            from astsmc_train.asymmetric import AsymmetricSACPolicy
+
+            policy = AsymmetricSACPolicy
+            entries = env.unwrapped.actor_entries
+            kwargs["policy_kwargs"] = {**(kwargs.get("policy_kwargs") or {}), "actor_entries": entries}
         try:
-            model = cls(saved["policy"], env, seed=args.seed, device="cpu", tensorboard_log=tb, verbose=0, **kwargs)
+            model = cls(policy, env, seed=args.seed, device="cpu", tensorboard_log=tb, verbose=0, **kwargs)
         except (TypeError, ValueError, AssertionError, KeyError) as e:
             why = " ".join(f"{type(e).__name__}: {e}".split())
             raise ValueError(f"config: cannot build {args.algo.upper()} from these hyperparameters ({why})") from None
@@ -474,6 +486,7 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
     """
     from stable_baselines3.common.callbacks import CallbackList
 
+    from astsmc_train.asymmetric import evaluated_model
     from astsmc_train.callbacks import SpeedCallback, ValidationCallback
     from astsmc_train.checkpoints import CheckpointCallback
 
@@ -524,7 +537,8 @@ def _learn(args: argparse.Namespace, out: Path, built: Built, model: Any, resume
         tb_log_name="run",
     )
     wall = time.perf_counter() - t0
-    write_with(out / "final_model.zip", lambda tmp: model.save(tmp))  # there only when finished
+    final = evaluated_model(model)  # an asymmetric model's actor alone
+    write_with(out / "final_model.zip", lambda tmp: final.save(tmp))  # there only when finished
     ran = int(model.num_timesteps) - start
     periods = round(ran * built.periods_per_step)
     note = ""

@@ -19,6 +19,9 @@ Keys are of three kinds:
   adaptation, kappa R^b0, while a zero action stays Table 1's ASTSMC; SAC and TD3),
   ``initial_gain`` (g0 in (-1, 1): the same for the env's gain channel, the agent starting
   from the gains G^g0 times Table 1's; SAC and TD3),
+  ``privileged_critic`` (SAC's critics also read each episode's true parameters and time,
+  :mod:`astsmc_gym.privileged`, while the actor and every model the run hands out read the
+  observation alone: :mod:`astsmc_train.asymmetric`; default false; not with a teacher),
   ``best_within_budget`` (``best_model.zip`` is the lowest validation RMS among the
   checkpoints within the validation suite's TV(u) budget, while one is; default false: the
   lowest RMS; :class:`~astsmc_train.callbacks.ValidationCallback`), and a
@@ -116,6 +119,7 @@ PROJECT_KEYS = (
     "initial_adaptation",
     "initial_gain",
     "best_within_budget",
+    "privileged_critic",
     "teacher",
     *TEACHER_KEYS,
 )
@@ -197,6 +201,7 @@ class TrainConfig(StrictModel):
     bc_smoothing: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] = 0.0
     bc_temporal: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
     best_within_budget: bool = False
+    privileged_critic: bool = False
     # stable-baselines3's (SAC, TD3, PPO)
     learning_rate: Schedule | None = None
     buffer_size: Annotated[int, Field(ge=1, le=MAX_BUFFER_SIZE)] | None = None
@@ -261,6 +266,17 @@ def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], wh
         if algo == "ppo":
             raise ValueError(f"{where}: {key}: for SAC and TD3 (squashed actions), not PPO")
     _check_teacher(config, params, algo, where)
+    if config.privileged_critic:
+        if algo != "sac":
+            raise ValueError(f"{where}: privileged_critic: the asymmetric critic is for SAC, not {algo.upper()}")
+        if config.teacher is not None:
+            teacher = config.teacher
+            raise ValueError(f"{where}: privileged_critic: not with a teacher's warm start (teacher: {teacher!r})")
+        if config.policy_kwargs is not None and config.policy_kwargs.share_features_extractor:
+            raise ValueError(
+                f"{where}: privileged_critic: the actor cannot share the critics' features extractor "
+                "(policy_kwargs: share_features_extractor must not be true)"
+            )
     if config.noise_type is not None and config.noise_std is None:
         raise ValueError(f"{where}: noise_type: 'normal' needs noise_std, the std of the action noise")
     if config.batch_size is not None and config.buffer_size is not None and config.batch_size > config.buffer_size:

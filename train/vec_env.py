@@ -10,6 +10,12 @@ episode statistics.
 each episode of the residual env is three sub-envs, one per joint, with joint i's 14 entries,
 one action and joint i's share of the reward.
 
+With ``privileged=True`` either appends the episodes' privileged features
+(:mod:`astsmc_gym.privileged`: true parameters and time, 14 entries per joint) after the
+observation, for an asymmetric critic (:mod:`astsmc_train.asymmetric`): an episode's 3 x 14
+after its 33 (or 39) entries, a joint's 14 after its own 14 (or 16). ``actor_entries`` is the
+number of leading entries the policy may read; the rest are the critic's alone.
+
 Both keep an :class:`EpisodeRecord` of what determines the env's state: for each episode
 row, the state of its generator just before its current episode was drawn, and the actions of
 the steps since the oldest of those episodes began (at most one episode's worth).
@@ -25,11 +31,13 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from astsmc_gym.params import N_JOINTS
 from astsmc_gym.per_joint import joint_action_space, joint_observation_space, merge_joint_actions, split_joints
+from astsmc_gym.privileged import PRIVILEGED_FEATURES, privileged_features
 
 __all__ = ["EpisodeRecord", "NativeVecEnv", "PerJointVecEnv"]
 
@@ -47,9 +55,12 @@ class EpisodeRecord(NamedTuple):
 class NativeVecEnv(VecEnv):
     """SB3's ``VecEnv`` interface over a gymnasium native ``VectorEnv`` (ours)."""
 
-    def __init__(self, venv: Any) -> None:
+    def __init__(self, venv: Any, privileged: bool = False) -> None:
         self.venv = venv
-        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self.privileged = bool(privileged)
+        obs_space = venv.single_observation_space
+        self.actor_entries = int(obs_space.shape[0])
+        super().__init__(venv.num_envs, _with_privileged(obs_space, N_JOINTS, privileged), venv.single_action_space)
         self._actions: np.ndarray | None = None
         self._init_record()
 
@@ -66,10 +77,24 @@ class NativeVecEnv(VecEnv):
         """The seeds :meth:`seed` gave, one per episode of the native env (None: none given)."""
         return self._seeds[: self.venv.num_envs] if any(s is not None for s in self._seeds) else None
 
-    # how the native env's episodes map to SB3's sub-envs (one to one here)
     def _view(self, obs: np.ndarray) -> np.ndarray:
+        """The sub-envs' observations from the episodes' ``(n, ...)``, with the privileged
+        features of the episodes the env holds now when ``privileged``.
+        """
+        view = self._split(obs)
+        if not self.privileged:
+            return view
+        features = privileged_features(self.venv.episode_params, self.venv.episode_time)  # (n, 3, P)
+        return np.concatenate([view, self._split_features(features)], axis=1)
+
+    # how the native env's episodes map to SB3's sub-envs (one to one here)
+    def _split(self, obs: np.ndarray) -> np.ndarray:
         """The sub-envs' observations from the episodes' ``(n, ...)``."""
         return obs
+
+    def _split_features(self, features: np.ndarray) -> np.ndarray:
+        """The sub-envs' privileged features from the episodes' ``(n, 3, P)``."""
+        return features.reshape(len(features), -1)
 
     def _per_sub_env(self, flags: np.ndarray) -> np.ndarray:
         """A per-episode array as one entry per sub-env."""
@@ -231,7 +256,7 @@ class PerJointVecEnv(NativeVecEnv):
     point make the sum of the joints' rewards the metric's first-order change.
     """
 
-    def __init__(self, venv: Any, joint_weights: Any = None) -> None:
+    def __init__(self, venv: Any, joint_weights: Any = None, privileged: bool = False) -> None:
         if joint_weights is None:
             self._weights = None
         else:
@@ -240,11 +265,17 @@ class PerJointVecEnv(NativeVecEnv):
                 raise ValueError(f"joint_weights: expected 3 positive numbers, got {joint_weights!r}")
             self._weights = w
         self.venv = venv
+        self.privileged = bool(privileged)
         venv.report(joint_rewards=True)
         size = venv.single_observation_space.shape[0]
         self._channels = venv.single_action_space.shape[0] // N_JOINTS
+        joint_space = joint_observation_space(size)
+        self.actor_entries = int(joint_space.shape[0])
         VecEnv.__init__(
-            self, N_JOINTS * venv.num_envs, joint_observation_space(size), joint_action_space(self._channels)
+            self,
+            N_JOINTS * venv.num_envs,
+            _with_privileged(joint_space, 1, privileged),
+            joint_action_space(self._channels),
         )
         self._actions = None
 
@@ -252,9 +283,13 @@ class PerJointVecEnv(NativeVecEnv):
         """Remember the per-joint actions ``(3 n, channels)`` as the native env's ``(n, 3 channels)``."""
         self._actions = merge_joint_actions(np.array(actions, dtype=np.float32), self._channels)
 
-    def _view(self, obs: np.ndarray) -> np.ndarray:
+    def _split(self, obs: np.ndarray) -> np.ndarray:
         """Joint i of episode r is sub-env ``3 r + i``."""
         return split_joints(obs)
+
+    def _split_features(self, features: np.ndarray) -> np.ndarray:
+        """Joint i's features of episode r for sub-env ``3 r + i``."""
+        return features.reshape(-1, features.shape[-1])
 
     def _per_sub_env(self, flags: np.ndarray) -> np.ndarray:
         """The three joints of an episode end together."""
@@ -266,3 +301,13 @@ class PerJointVecEnv(NativeVecEnv):
         if self._weights is not None:
             joint = joint + (self._weights - 1.0) * info["joint_error_reward"]
         return np.asarray(joint).reshape(-1)
+
+
+def _with_privileged(space: spaces.Box, joints: int, privileged: bool) -> spaces.Box:
+    """``space`` with ``joints`` x :data:`~astsmc_gym.privileged.PRIVILEGED_FEATURES` more
+    entries (bounded as the observation's) when ``privileged``; else ``space``.
+    """
+    if not privileged:
+        return space
+    size = space.shape[0] + joints * PRIVILEGED_FEATURES
+    return spaces.Box(float(space.low.min()), float(space.high.max()), (size,), np.float32)
