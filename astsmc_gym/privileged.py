@@ -35,14 +35,14 @@ are divided by A_i to be in volts, the scales are about the largest values of th
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from astsmc_gym.params import B_NOMINAL, N_JOINTS, A
 from astsmc_gym.residual import FEATURE_CLIP
 
-__all__ = ["PRIVILEGED_FEATURES", "PRIVILEGED_NAMES", "privileged_features"]
+__all__ = ["PRIVILEGED_FEATURES", "PRIVILEGED_NAMES", "check_privileged_names", "privileged_features"]
 
 #: the names of the entries, per joint, in order (module docstring)
 PRIVILEGED_NAMES = (
@@ -79,8 +79,28 @@ _KEYS = (
 )
 
 
-def privileged_features(params: Mapping[str, np.ndarray], time: np.ndarray) -> np.ndarray:
-    """The privileged features of ``n`` episodes (module docstring's table).
+def check_privileged_names(names: Sequence[str] | None, where: str = "privileged_entries") -> tuple[str, ...]:
+    """``names`` as a tuple of distinct entries of :data:`PRIVILEGED_NAMES` in their table's
+    order (None: all of them).
+
+    Raises:
+        ValueError: one line naming the first unknown or repeated name, or an empty list.
+    """
+    if names is None:
+        return PRIVILEGED_NAMES
+    chosen = [str(n) for n in names]
+    unknown = [n for n in chosen if n not in PRIVILEGED_NAMES]
+    if unknown or not chosen or len(set(chosen)) != len(chosen):
+        what = f"unknown {unknown[0]!r}" if unknown else ("none given" if not chosen else "a name repeated")
+        raise ValueError(f"{where}: {what}; expected distinct names from {list(PRIVILEGED_NAMES)}")
+    return tuple(n for n in PRIVILEGED_NAMES if n in chosen)
+
+
+def privileged_features(
+    params: Mapping[str, np.ndarray], time: np.ndarray, names: Sequence[str] | None = None
+) -> np.ndarray:
+    """The privileged features of ``n`` episodes (module docstring's table), all of them or
+    the entries ``names`` (:func:`check_privileged_names`) in the table's order.
 
     Args:
         params: the episodes' true parameters, each ``(n, 3)`` (the vector env's
@@ -89,9 +109,10 @@ def privileged_features(params: Mapping[str, np.ndarray], time: np.ndarray) -> n
             [deg/s^2], ``noise_angle`` [deg], ``noise_rate`` [deg/s], ``quantization`` [deg],
             ``delay`` [periods], ``lag`` [ms]).
         time: time into each episode [s], ``(n,)``.
+        names: the entries to return (None: all 14).
 
     Returns:
-        ``(n, 3, 14)`` float32: joint i's entries in ``[:, i]``.
+        ``(n, 3, k)`` float32 (k = 14, or the names given): joint i's entries in ``[:, i]``.
 
     Raises:
         ValueError: a key is missing or an array is not ``(n, 3)``.
@@ -125,5 +146,6 @@ def privileged_features(params: Mapping[str, np.ndarray], time: np.ndarray) -> n
         p["lag"] / 3.0,
         np.broadcast_to((t / 10.0)[:, None], (n, N_JOINTS)),
     ]
-    out = np.stack(columns, axis=-1)
+    keep = [PRIVILEGED_NAMES.index(n) for n in check_privileged_names(names)]
+    out = np.stack([columns[i] for i in keep], axis=-1)
     return np.clip(np.nan_to_num(out, nan=0.0), -FEATURE_CLIP, FEATURE_CLIP).astype(np.float32)

@@ -15,7 +15,7 @@ import torch as th
 from astsmc_baselines.residual import make_residual_vector_env
 from astsmc_eval.models import load_sb3_policy
 from astsmc_gym.params import B_NOMINAL, A
-from astsmc_gym.privileged import PRIVILEGED_FEATURES, PRIVILEGED_NAMES, privileged_features
+from astsmc_gym.privileged import PRIVILEGED_FEATURES, PRIVILEGED_NAMES, check_privileged_names, privileged_features
 from astsmc_train.algorithms import ResidualSAC
 from astsmc_train.asymmetric import AsymmetricSACPolicy, actor_actions, actor_only, evaluated_model
 from astsmc_train.cli import main
@@ -55,6 +55,11 @@ def test_privileged_features_scale_the_parameters_as_documented():
     np.testing.assert_allclose(col["time"], [[0.0] * 3, [0.5] * 3])  # t / 10 s
     huge = {**params, "vibration_amp": params["vibration_amp"] + 1e9}
     assert privileged_features(huge, np.zeros(2)).max() == 10.0  # clipped as the observation
+    chosen = privileged_features(params, np.array([0.0, 5.0]), ["time", "a"])  # in the table's order
+    assert chosen.tobytes() == f[..., [0, PRIVILEGED_FEATURES - 1]].tobytes()
+    for bad, why in ((["a", "a"], "a name repeated"), ([], "none given"), (["mass"], "unknown 'mass'")):
+        with pytest.raises(ValueError, match=why):
+            check_privileged_names(bad)
     with pytest.raises(ValueError, match="vibration_amp: expected shape"):
         privileged_features({**params, "vibration_amp": np.zeros(3)}, np.zeros(2))
     with pytest.raises(ValueError, match=r"missing \['lag'\]"):
@@ -102,6 +107,16 @@ def test_the_training_env_appends_each_episodes_truth_after_the_observation(per_
     assert i2[0]["terminal_observation"][:k].tobytes() == i1[0]["terminal_observation"].tobytes()
     np.testing.assert_array_equal(p2[:, k:], expected(priv.venv.episode_params, np.zeros(3)))  # the next ones'
     assert not np.array_equal(priv.venv.episode_params["a"], first["a"])
+
+
+def test_the_critic_reads_only_the_entries_chosen():
+    venv = make_residual_vector_env(num_envs=2, scenario="realistic", decision_period=50, residual_limit=10.0)
+    env = PerJointVecEnv(venv, privileged=True, privileged_names=["b", "a"])
+    full = make_env(True, True, n=2)
+    assert env.observation_space.shape == (14 + 2,)
+    env.seed(5)
+    obs, reference = env.reset(), full.reset()
+    assert obs.tobytes() == reference[:, : 14 + 2].tobytes()  # a and b: the table's first two
 
 
 def small_model(env, seed: int = 0) -> ResidualSAC:
@@ -207,9 +222,10 @@ def test_a_privileged_critic_run_hands_out_observation_only_models(tmp_path):
     ("algo", "extra", "message"),
     [
         ("td3", {}, "the asymmetric critic is for SAC, not TD3"),
-        ("sac", {"teacher": "pid-tuned"}, "not with a teacher's warm start"),
         ("sac", {"policy_kwargs": {"share_features_extractor": True}}, "cannot share the critics' features extractor"),
         ("sac", {"privileged_critic": "yes"}, "privileged_critic"),
+        ("sac", {"privileged_entries": ["a", "lag", "mass"]}, "privileged_entries: unknown 'mass'"),
+        ("sac", {"privileged_critic": False, "privileged_entries": ["a"]}, "need privileged_critic: true"),
     ],
 )
 def test_bad_privileged_critic_configs_are_one_line_errors(tmp_path, capsys, algo, extra, message):

@@ -208,13 +208,14 @@ def test_the_shipped_teacher_config_builds_a_warm_started_sac(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("smooth", [False, True])
-def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_path, capsys, smooth):
+@pytest.mark.parametrize(("smooth", "privileged"), [(False, False), (True, False), (False, True)])
+def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_path, capsys, smooth, privileged):
     """A tiny run from sac-teacher.yml with the anchor: the clone's first validation point is
     far below ASTSMC's, and a run killed after its first checkpoint resumes (without a second
     warm start, the anchor read back from its file) to the uninterrupted run's end bit for bit.
     With the smooth anchor (its temporal term), an anchor file without next_obs (written before
-    it had one) is a one-line error on resume.
+    it had one) is a one-line error on resume. With the asymmetric critic the same holds, and
+    the clone the run hands out takes the observation alone (16 entries with the observer).
     """
     import yaml
     from test_train import assert_same_run, killed_after, sidecars
@@ -229,6 +230,7 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
         **{"teacher_episodes": 4, "bc_epochs": 10, "dagger_rounds": 0, "actor_delay": 240, "bc_weight": 1.0},
         **{"learning_starts": 0, "eval_freq": 240, "checkpoint_freq": 240},
         **({"anchor_smoothness": True, "bc_temporal": 10.0} if smooth else {}),
+        **({"privileged_critic": True} if privileged else {}),
     }
     cfg = tmp_path / "c.yml"
     cfg.write_text(yaml.safe_dump(tiny))
@@ -241,6 +243,10 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
     (suite,) = load_suites(["realistic-validation"], 2)
     base = float(metrics.rms_score(rollout(ASTSMC(), suite.scenario, suite.seeds, **suite.env_settings).error).mean())
     assert curve[0]["rms_deg"] < 0.6 * base, (curve[0], base, done)
+    if privileged:
+        from astsmc_eval.models import load_sb3_policy
+
+        assert load_sb3_policy(a / "best_model.zip").observation_space.shape == (16,)
     b = killed_after(a, 240, tmp_path / "b")
     assert main(["--out", str(b), "--resume", "--no-progress"]) == 0
     err = capsys.readouterr().err

@@ -280,10 +280,11 @@ def build(args: argparse.Namespace, params: dict[str, Any], out: Path) -> Built:
     if params.get("joint_weights") is not None and not per_joint:
         raise ValueError("joint_weights: only a per-joint run (per_joint: true) weighs the joints' rewards")
     privileged = bool(setting(params, "privileged_critic"))
+    names = params.get("privileged_entries")
     env = VecMonitor(
-        PerJointVecEnv(venv, params.get("joint_weights"), privileged=privileged)
+        PerJointVecEnv(venv, params.get("joint_weights"), privileged=privileged, privileged_names=names)
         if per_joint
-        else NativeVecEnv(venv, privileged=privileged)
+        else NativeVecEnv(venv, privileged=privileged, privileged_names=names)
     )
     periods_per_step = residual.decision_period * n_envs / env.num_envs  # control periods per SB3 timestep
     cls = ALGORITHMS[args.algo]
@@ -417,7 +418,7 @@ def train(args: argparse.Namespace, command: str) -> Path:
                 start_over(out, out / "checkpoints")
                 anchor = None
             else:  # the anchor's samples are checked before the rewind changes the folder
-                anchor = _resumed_anchor(out, built, model.observation_space.shape[0])
+                anchor = _resumed_anchor(out, built, built.env.unwrapped.actor_entries)  # the actor's entries
                 rewind(out, ckpt, state)
                 print(f"resuming from {ckpt.name} at {model.num_timesteps} steps", file=sys.stderr)
             _learn(args, out, built, model, resumed=ckpt is not None, anchor=anchor)

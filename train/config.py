@@ -21,7 +21,9 @@ Keys are of three kinds:
   from the gains G^g0 times Table 1's; SAC and TD3),
   ``privileged_critic`` (SAC's critics also read each episode's true parameters and time,
   :mod:`astsmc_gym.privileged`, while the actor and every model the run hands out read the
-  observation alone: :mod:`astsmc_train.asymmetric`; default false; not with a teacher),
+  observation alone: :mod:`astsmc_train.asymmetric`; default false) and
+  ``privileged_entries`` (which of those entries the critics read, names from
+  :data:`astsmc_gym.privileged.PRIVILEGED_NAMES`; default all 14; needs ``privileged_critic``),
   ``best_within_budget`` (``best_model.zip`` is the lowest validation RMS among the
   checkpoints within the validation suite's TV(u) budget, while one is; default false: the
   lowest RMS; :class:`~astsmc_train.callbacks.ValidationCallback`), and a
@@ -63,6 +65,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field
 
+from astsmc_gym.privileged import check_privileged_names
 from astsmc_gym.scenarios import PRESETS
 from astsmc_gym.schema import NonNegative, Number, Positive, StrictModel, check
 
@@ -120,6 +123,7 @@ PROJECT_KEYS = (
     "initial_gain",
     "best_within_budget",
     "privileged_critic",
+    "privileged_entries",
     "teacher",
     *TEACHER_KEYS,
 )
@@ -202,6 +206,7 @@ class TrainConfig(StrictModel):
     bc_temporal: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
     best_within_budget: bool = False
     privileged_critic: bool = False
+    privileged_entries: Annotated[list[Annotated[str, Field(max_length=64)]], Field(max_length=64)] | None = None
     # stable-baselines3's (SAC, TD3, PPO)
     learning_rate: Schedule | None = None
     buffer_size: Annotated[int, Field(ge=1, le=MAX_BUFFER_SIZE)] | None = None
@@ -266,12 +271,13 @@ def check_config(params: dict[str, Any], algo: str, sb3_arguments: list[str], wh
         if algo == "ppo":
             raise ValueError(f"{where}: {key}: for SAC and TD3 (squashed actions), not PPO")
     _check_teacher(config, params, algo, where)
+    if config.privileged_entries is not None:
+        if not config.privileged_critic:
+            raise ValueError(f"{where}: privileged_entries: the critic's entries need privileged_critic: true")
+        check_privileged_names(config.privileged_entries, f"{where}: privileged_entries")
     if config.privileged_critic:
         if algo != "sac":
             raise ValueError(f"{where}: privileged_critic: the asymmetric critic is for SAC, not {algo.upper()}")
-        if config.teacher is not None:
-            teacher = config.teacher
-            raise ValueError(f"{where}: privileged_critic: not with a teacher's warm start (teacher: {teacher!r})")
         if config.policy_kwargs is not None and config.policy_kwargs.share_features_extractor:
             raise ValueError(
                 f"{where}: privileged_critic: the actor cannot share the critics' features extractor "

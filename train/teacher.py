@@ -20,6 +20,8 @@ teacher's action (DAgger: the teacher's command is computed on the agent's traje
 fits again on everything recorded. The actor's log-std layer is reset to the run's initial
 std. The critic is untouched: SAC learns it from the agent's own transitions while the actor
 is held for ``actor_delay`` agent steps (:class:`~astsmc_train.algorithms.ActorDelayMixin`).
+With an asymmetric critic (``privileged_critic``, :mod:`astsmc_train.asymmetric`) the fit and
+the rollouts use the actor's entries of the observation alone, as always.
 
 A privileged teacher (``oracle``, which knows each episode's plant) is a teacher of the
 privileged-teacher, blind-student kind: the episode's parameters reach its labels, never the
@@ -48,6 +50,7 @@ from astsmc_gym.residual import ResidualAgentPolicy, adaptation_scale, base_comm
 from astsmc_gym.residual_env import ResidualSettings
 from astsmc_gym.suites import TRAIN_SEEDS, check_training_seeds
 from astsmc_train.algorithms import clone_loss
+from astsmc_train.asymmetric import evaluated_model
 
 __all__ = ["TEACHERS", "TEACHER_SEEDS", "TeacherLabels", "WarmStart", "fit_actor", "teacher_rollout", "warm_start"]
 
@@ -309,7 +312,6 @@ def warm_start(
 
     first = teacher_rollout(teacher, settings, scenario, block(0), **common)
     obs, following, labels = [first.obs], [first.next_obs], [first.labels]
-    agent = joint_agent(model, settings, per_joint)
     rounds: list[float] = []
     mse = float("nan")
     for k in range(dagger_rounds + 1):
@@ -318,6 +320,7 @@ def warm_start(
             x, x_next = split_joints(x), split_joints(x_next)
             y = y.reshape(-1, channels, N_JOINTS).transpose(0, 2, 1).reshape(-1, channels)
         mse = fit_actor(model, x, y, epochs, seed=member + k, smoothing=smoothing, next_obs=x_next, temporal=temporal)
+        agent = joint_agent(evaluated_model(model), settings, per_joint)  # the fitted actor, on the observation
         if k < dagger_rounds:  # the clone's own states, labelled by the teacher
             run = teacher_rollout(teacher, settings, scenario, block(k + 1), agent=agent, **common)
             rounds.append(run.rms)

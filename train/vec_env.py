@@ -11,7 +11,8 @@ each episode of the residual env is three sub-envs, one per joint, with joint i'
 one action and joint i's share of the reward.
 
 With ``privileged=True`` either appends the episodes' privileged features
-(:mod:`astsmc_gym.privileged`: true parameters and time, 14 entries per joint) after the
+(:mod:`astsmc_gym.privileged`: true parameters and time, 14 entries per joint, or those of
+``privileged_names``) after the
 observation, for an asymmetric critic (:mod:`astsmc_train.asymmetric`): an episode's 3 x 14
 after its 33 (or 39) entries, a joint's 14 after its own 14 (or 16). ``actor_entries`` is the
 number of leading entries the policy may read; the rest are the critic's alone.
@@ -37,7 +38,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from astsmc_gym.params import N_JOINTS
 from astsmc_gym.per_joint import joint_action_space, joint_observation_space, merge_joint_actions, split_joints
-from astsmc_gym.privileged import PRIVILEGED_FEATURES, privileged_features
+from astsmc_gym.privileged import check_privileged_names, privileged_features
 
 __all__ = ["EpisodeRecord", "NativeVecEnv", "PerJointVecEnv"]
 
@@ -55,12 +56,14 @@ class EpisodeRecord(NamedTuple):
 class NativeVecEnv(VecEnv):
     """SB3's ``VecEnv`` interface over a gymnasium native ``VectorEnv`` (ours)."""
 
-    def __init__(self, venv: Any, privileged: bool = False) -> None:
+    def __init__(self, venv: Any, privileged: bool = False, privileged_names: Sequence[str] | None = None) -> None:
         self.venv = venv
         self.privileged = bool(privileged)
+        self.privileged_names = check_privileged_names(privileged_names)
         obs_space = venv.single_observation_space
         self.actor_entries = int(obs_space.shape[0])
-        super().__init__(venv.num_envs, _with_privileged(obs_space, N_JOINTS, privileged), venv.single_action_space)
+        space = self._with_privileged(obs_space, N_JOINTS)
+        super().__init__(venv.num_envs, space, venv.single_action_space)
         self._actions: np.ndarray | None = None
         self._init_record()
 
@@ -84,7 +87,7 @@ class NativeVecEnv(VecEnv):
         view = self._split(obs)
         if not self.privileged:
             return view
-        features = privileged_features(self.venv.episode_params, self.venv.episode_time)  # (n, 3, P)
+        features = privileged_features(self.venv.episode_params, self.venv.episode_time, self.privileged_names)
         return np.concatenate([view, self._split_features(features)], axis=1)
 
     # how the native env's episodes map to SB3's sub-envs (one to one here)
@@ -95,6 +98,15 @@ class NativeVecEnv(VecEnv):
     def _split_features(self, features: np.ndarray) -> np.ndarray:
         """The sub-envs' privileged features from the episodes' ``(n, 3, P)``."""
         return features.reshape(len(features), -1)
+
+    def _with_privileged(self, space: spaces.Box, joints: int) -> spaces.Box:
+        """``space`` with ``joints`` x the privileged entries more (bounded as the
+        observation's) when ``privileged``; else ``space``.
+        """
+        if not self.privileged:
+            return space
+        size = space.shape[0] + joints * len(self.privileged_names)
+        return spaces.Box(float(space.low.min()), float(space.high.max()), (size,), np.float32)
 
     def _per_sub_env(self, flags: np.ndarray) -> np.ndarray:
         """A per-episode array as one entry per sub-env."""
@@ -256,7 +268,13 @@ class PerJointVecEnv(NativeVecEnv):
     point make the sum of the joints' rewards the metric's first-order change.
     """
 
-    def __init__(self, venv: Any, joint_weights: Any = None, privileged: bool = False) -> None:
+    def __init__(
+        self,
+        venv: Any,
+        joint_weights: Any = None,
+        privileged: bool = False,
+        privileged_names: Sequence[str] | None = None,
+    ) -> None:
         if joint_weights is None:
             self._weights = None
         else:
@@ -266,6 +284,7 @@ class PerJointVecEnv(NativeVecEnv):
             self._weights = w
         self.venv = venv
         self.privileged = bool(privileged)
+        self.privileged_names = check_privileged_names(privileged_names)
         venv.report(joint_rewards=True)
         size = venv.single_observation_space.shape[0]
         self._channels = venv.single_action_space.shape[0] // N_JOINTS
@@ -274,7 +293,7 @@ class PerJointVecEnv(NativeVecEnv):
         VecEnv.__init__(
             self,
             N_JOINTS * venv.num_envs,
-            _with_privileged(joint_space, 1, privileged),
+            self._with_privileged(joint_space, 1),
             joint_action_space(self._channels),
         )
         self._actions = None
@@ -301,13 +320,3 @@ class PerJointVecEnv(NativeVecEnv):
         if self._weights is not None:
             joint = joint + (self._weights - 1.0) * info["joint_error_reward"]
         return np.asarray(joint).reshape(-1)
-
-
-def _with_privileged(space: spaces.Box, joints: int, privileged: bool) -> spaces.Box:
-    """``space`` with ``joints`` x :data:`~astsmc_gym.privileged.PRIVILEGED_FEATURES` more
-    entries (bounded as the observation's) when ``privileged``; else ``space``.
-    """
-    if not privileged:
-        return space
-    size = space.shape[0] + joints * PRIVILEGED_FEATURES
-    return spaces.Box(float(space.low.min()), float(space.high.max()), (size,), np.float32)
