@@ -44,39 +44,27 @@ from astsmc_gym.residual import FEATURE_CLIP
 
 __all__ = ["PRIVILEGED_FEATURES", "PRIVILEGED_NAMES", "check_privileged_names", "privileged_features"]
 
+#: each entry's name and the parameter it is computed from (None: the time), in order
+_COLUMNS = (
+    ("a", "a"),
+    ("b", "b"),
+    ("rho", "rho"),
+    ("vibration_amp", "vibration_amp"),
+    ("vibration_freq", "vibration_freq"),
+    ("sin_vibration_phase", "vibration_phase"),
+    ("cos_vibration_phase", "vibration_phase"),
+    ("friction", "friction"),
+    ("noise_angle", "noise_angle"),
+    ("noise_rate", "noise_rate"),
+    ("quantization", "quantization"),
+    ("delay", "delay"),
+    ("lag", "lag"),
+    ("time", None),
+)
 #: the names of the entries, per joint, in order (module docstring)
-PRIVILEGED_NAMES = (
-    "a",
-    "b",
-    "rho",
-    "vibration_amp",
-    "vibration_freq",
-    "sin_vibration_phase",
-    "cos_vibration_phase",
-    "friction",
-    "noise_angle",
-    "noise_rate",
-    "quantization",
-    "delay",
-    "lag",
-    "time",
-)
+PRIVILEGED_NAMES = tuple(name for name, _ in _COLUMNS)
 PRIVILEGED_FEATURES = len(PRIVILEGED_NAMES)  #: 14 entries per joint
-
-_KEYS = (
-    "a",
-    "b",
-    "rho",
-    "vibration_amp",
-    "vibration_freq",
-    "vibration_phase",
-    "friction",
-    "noise_angle",
-    "noise_rate",
-    "quantization",
-    "delay",
-    "lag",
-)
+_KEYS = tuple(dict.fromkeys(key for _, key in _COLUMNS if key is not None))  #: the parameters read
 
 
 def check_privileged_names(names: Sequence[str] | None, where: str = "privileged_entries") -> tuple[str, ...]:

@@ -243,6 +243,8 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
     (suite,) = load_suites(["realistic-validation"], 2)
     base = float(metrics.rms_score(rollout(ASTSMC(), suite.scenario, suite.seeds, **suite.env_settings).error).mean())
     assert curve[0]["rms_deg"] < 0.6 * base, (curve[0], base, done)
+    best = json.loads((a / "validation.json").read_text())["best"]  # what best_model.zip scored
+    assert best["rms_deg"] < 0.6 * base, (best, base)  # a short run improves on Table 1's ASTSMC by 40 %
     if privileged:
         from astsmc_eval.models import load_sb3_policy
 
