@@ -208,14 +208,15 @@ def test_the_shipped_teacher_config_builds_a_warm_started_sac(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("smooth", "privileged"), [(False, False), (True, False), (False, True)])
+@pytest.mark.parametrize(("smooth", "privileged"), [(False, False), (True, True)])  # CI's time: two runs
 def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_path, capsys, smooth, privileged):
     """A tiny run from sac-teacher.yml with the anchor: the clone's first validation point is
     far below ASTSMC's, and a run killed after its first checkpoint resumes (without a second
     warm start, the anchor read back from its file) to the uninterrupted run's end bit for bit.
     With the smooth anchor (its temporal term), an anchor file without next_obs (written before
-    it had one) is a one-line error on resume. With the asymmetric critic the same holds, and
-    the clone the run hands out takes the observation alone (16 entries with the observer).
+    it had one) is a one-line error on resume. The smooth run also has the asymmetric critic:
+    the same holds, and the clone the run hands out takes the observation alone (16 entries
+    with the observer).
     """
     import yaml
     from test_train import assert_same_run, killed_after, sidecars
