@@ -17,9 +17,15 @@ from astsmc_eval.models import load_sb3_policy
 from astsmc_gym.params import B_NOMINAL, A
 from astsmc_gym.privileged import PRIVILEGED_FEATURES, PRIVILEGED_NAMES, check_privileged_names, privileged_features
 from astsmc_train.algorithms import ResidualSAC
-from astsmc_train.asymmetric import AsymmetricSACPolicy, actor_actions, actor_only, evaluated_model
+from astsmc_train.asymmetric import AsymmetricSACPolicy, actor_only, evaluated_model
 from astsmc_train.cli import main
 from astsmc_train.vec_env import NativeVecEnv, PerJointVecEnv
+
+
+def actor_actions(model, obs: np.ndarray) -> np.ndarray:
+    """The deterministic actions of ``model``'s actor on ``obs`` ``(batch, entries)``, in [-1, 1]."""
+    with th.no_grad():
+        return model.actor(th.as_tensor(obs, dtype=th.float32), deterministic=True).numpy()
 
 
 def nominal_params(n: int) -> dict[str, np.ndarray]:

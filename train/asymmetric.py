@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import SAC
@@ -147,11 +146,3 @@ def evaluated_model(model: Any) -> Any:
     asymmetric model, any other model itself.
     """
     return actor_only(model) if is_asymmetric(model) else model
-
-
-def actor_actions(model: Any, obs: np.ndarray) -> np.ndarray:
-    """The deterministic actions of ``model``'s actor on ``obs`` ``(batch, entries)``, in
-    the action space's scale ([-1, 1] for ours): a helper for checks.
-    """
-    with th.no_grad():
-        return model.actor(th.as_tensor(obs, dtype=th.float32), deterministic=True).numpy()
