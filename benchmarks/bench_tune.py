@@ -28,6 +28,10 @@ Prints, for each W (the min over ``--repeats`` rounds of each time):
 * the machine alone (:func:`machine_probe`, at W = 2): the slowdown of W copies of a pure-Python
   loop run at once against one copy alone, no Ray and no project code. On cores that scale
   perfectly it is 0; it is the floor of the goal's figure on this machine, whatever the engine;
+* the host's steal time in each phase (``/proc/stat``, Linux guests): the share of the busy CPUs'
+  time (1 in one process, W on Ray and in the plain processes) that the host gave to others
+  while the serial reference, the Ray sweep and the plain processes ran; a phase with more steal
+  than the others ran on a slower machine;
 * where the time went: the trials' own time in the workers (Tune's ``time_total_s``) against
   the same trials here and in the plain processes, the driver's CPU time and that of Ray's own
   processes (GCS, raylet, ...).
@@ -87,6 +91,18 @@ class Setup:
         self.suites = tune.load_suites(suites, episodes)
         self.starts = [self.space.flat(d) for d in self.method.defaults()]
         self.reference = tune.astsmc_reference(self.suites)
+
+
+def steal() -> float:
+    """CPU time the host has stolen from this virtual machine since boot, summed over its CPUs
+    [s] (``/proc/stat``'s ``steal`` column); 0 where the kernel does not report it.
+    """
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 def _cpu(proc: Any) -> float:
@@ -309,15 +325,23 @@ def main() -> int:
             for w in runs:
                 ref = Serial(setup, args.trials, w)
                 first = args.trials // (2 * w) * w  # the first half of the batches, before the sweep
+                s0 = steal()
                 ref.run(first)
+                s1 = steal()
                 with tune_cache_only(args.tune_cache):
                     ray = ray_sweep(setup, args.trials, w, Path(tmp))
+                s2 = steal()
                 ref.run(args.trials - first)
+                s3 = steal()
                 records = ray.pop("records")
                 ref.check(records)
                 ray["plain"], ray["plain_trial_time"] = (
                     plain(setup, records, w) if w > 1 else (sum(ref.walls), ref.trial_time)
                 )
+                # stolen share of the busy CPUs' time: 1 busy CPU in one process, w on Ray and in the plain ones
+                ray["steal_serial"] = (s1 - s0 + s3 - s2) / sum(ref.walls)
+                ray["steal_ray"] = (s2 - s1) / ((ray["init"] + ray["sweep"] + ray["shutdown"]) * w)
+                ray["steal_plain"] = (steal() - s3) / (ray["plain"] * w) if w > 1 else ray["steal_serial"]
                 ray["machine"] = machine_probe(w) if w > 1 else 0.0
                 drift = (ref.walls[1] / (args.trials - first)) / (ref.walls[0] / first) - 1 if first else 0.0
                 runs[w].append({**ray, "serial": sum(ref.walls), "serial_trial_time": ref.trial_time, "drift": drift})
@@ -334,10 +358,16 @@ def main() -> int:
                         if w > 1
                         else ""
                     )
-                    + f" (objectives equal); load {os.getloadavg()[0]:.2f}",
+                    + f" (objectives equal); the host's steal {x['steal_serial']:.1%} of the CPU time in one "
+                    f"process, {x['steal_ray']:.1%} on Ray"
+                    + (f", {x['steal_plain']:.1%} in the plain processes" if w > 1 else "")
+                    + f"; load {os.getloadavg()[0]:.2f}",
                     flush=True,
                 )
-    best = {w: {k: min(x[k] for x in rs) for k in rs[0] if k not in ("drift", "machine")} for w, rs in runs.items()}
+    best = {
+        w: {k: min(x[k] for x in rs) for k in rs[0] if k not in ("drift", "machine") and not k.startswith("steal")}
+        for w, rs in runs.items()
+    }
     n = args.trials
     print(f"min over {args.repeats} round(s) of each time:")
     for w, b in best.items():
@@ -396,6 +426,8 @@ def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
                 x["trial_time"] / x["plain_trial_time"] - 1 for x in rs
             ]
             kinds["the machine alone: W pure-Python loops at once against one"] = [x["machine"] for x in rs]
+        for phase in ("serial", "ray", "plain") if w > 1 else ("serial", "ray"):
+            kinds[f"the host's steal, share of the busy CPUs' time ({phase})"] = [x[f"steal_{phase}"] for x in rs]
         for name, values in kinds.items():
             mean, half, med = statistics.fmean(values), ci95(values), statistics.median(values)
             if name.startswith("("):  # a ratio, not an overhead

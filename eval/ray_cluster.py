@@ -4,8 +4,15 @@
 default :func:`ray_session` starts Ray on this machine with ``workers`` CPUs (default: all of
 its cores); ``--address ADDRESS`` or the ``RAY_ADDRESS`` environment variable joins a running
 cluster instead (``ray start --head`` on one node, ``ray start --address HEAD:6379`` on the
-others; docs/leaderboard.md), and nothing else changes for the user. Each task or trial asks
+others; docs/tuning.md), and nothing else changes for the user. Each task or trial asks
 for one CPU, and sets one BLAS and one torch thread where it runs (:func:`one_thread`).
+
+A local Ray starts its workers at the priority of the command that started it (niceness 0, as a
+plain process would run), not at Ray's default niceness of 15 (:data:`WORKER_NICENESS`). At 15 a
+busy trial or training member yields its core to every other process of normal priority on the
+machine, Ray's own driver and daemons included, so that how fast a sweep runs on a shared machine
+would depend on its neighbours. Setting ``RAY_worker_niceness`` yourself overrides this; on a
+cluster each node's ``ray start`` sets its own (docs/tuning.md).
 
 Ray is the ``scale`` extra (``pip install 'astsmc-gym[scale]'``); without it, the commands that
 need it say so in one line.
@@ -20,10 +27,12 @@ import re
 from collections.abc import Iterator
 from typing import Any
 
-__all__ = ["SCALE_EXTRA_HINT", "check_address", "one_thread", "ray_session", "require_ray"]
+__all__ = ["SCALE_EXTRA_HINT", "WORKER_NICENESS", "check_address", "one_thread", "ray_session", "require_ray"]
 
 SCALE_EXTRA_HINT = "pip install 'astsmc-gym[scale]' (ray[tune], optuna)"
 #: host:port, ray://host:port or auto: what ``ray.init(address=...)`` accepts
+#: the niceness of a local Ray's workers, through Ray's ``RAY_worker_niceness`` (Ray's default: 15)
+WORKER_NICENESS = 0
 _ADDRESS = re.compile(r"^(auto|local|(ray://)?[A-Za-z0-9_.\-\[\]:]+:[0-9]{1,5})$")
 
 
@@ -81,6 +90,7 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
         _probe(address)
     try:
         if address is None or address == "local":
+            os.environ.setdefault("RAY_worker_niceness", str(WORKER_NICENESS))  # read by the raylet it starts
             ray.init(num_cpus=workers or os.cpu_count() or 1, **quiet)
         else:
             ray.init(address=address, logging_level=logging.ERROR, log_to_driver=False)
