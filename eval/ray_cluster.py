@@ -30,9 +30,9 @@ from typing import Any
 __all__ = ["SCALE_EXTRA_HINT", "WORKER_NICENESS", "check_address", "one_thread", "ray_session", "require_ray"]
 
 SCALE_EXTRA_HINT = "pip install 'astsmc-gym[scale]' (ray[tune], optuna)"
-#: host:port, ray://host:port or auto: what ``ray.init(address=...)`` accepts
 #: the niceness of a local Ray's workers, through Ray's ``RAY_worker_niceness`` (Ray's default: 15)
 WORKER_NICENESS = 0
+#: host:port, ray://host:port or auto: what ``ray.init(address=...)`` accepts
 _ADDRESS = re.compile(r"^(auto|local|(ray://)?[A-Za-z0-9_.\-\[\]:]+:[0-9]{1,5})$")
 
 

@@ -54,12 +54,12 @@ def test_a_users_ray_worker_niceness_is_kept():
     assert (driver, worker) == (0, 7)
 
 
-@pytest.mark.parametrize("bad", ["localhost", "host:port", "http://h:1", "h:123456", ""])
+@pytest.mark.parametrize("bad", ["localhost", "host:port", "http://h:1", "h:123456", " "])
 def test_a_bad_address_is_one_line_naming_it(bad):
     with pytest.raises(ValueError, match="expected host:port") as e:
-        check_address(bad or " ")
+        check_address(bad)
     assert "\n" not in str(e.value)
-    assert repr(bad or " ") in str(e.value)
+    assert repr(bad) in str(e.value)
 
 
 def test_no_address_is_rays_environment_variable_else_this_machine(monkeypatch):
