@@ -169,9 +169,23 @@ def ray_sweep(setup: Setup, trials: int, workers: int, tmp: Path) -> dict[str, A
         "shutdown": t3 - t2,
         "records": done,
         "trial_time": sum(r.wall_time_s for r in done),
+        "barrier": barrier(done, workers),
         "driver_cpu": driver,
         "ray_cpu": cpu["ray"],
     }
+
+
+def barrier(records: list[TrialRecord], workers: int) -> float:
+    """The sweep's wall time spent waiting at its batch barriers [s]: in each batch of
+    ``workers`` trials, the slowest trial's time minus the batch's mean, summed over the batches
+    (a worker whose trial ends first idles until the batch's last one ends; ideal scaling of one
+    process assumes it never does).
+    """
+    total = 0.0
+    for b in range(0, len(records), workers):
+        times = [r.wall_time_s for r in records[b : b + workers]]
+        total += max(times) - statistics.fmean(times)
+    return total
 
 
 class Serial:
@@ -213,16 +227,18 @@ class Serial:
             assert rec.objective == value, f"trial {rec.number}: serial objective {value!r} != Ray's {rec.objective!r}"
 
 
-def _plain_trial(method: str, params: dict[str, Any], suites: list[Any], reference: Any) -> tuple[float, float]:
-    """One trial in a plain worker process: its objective and its own time [s] (as Tune's
-    ``time_total_s`` counts a trial in Ray's workers: the evaluation and the report).
+def _plain_trial(method: str, params: dict[str, Any], suites: list[Any], reference: Any) -> tuple[float, float, float]:
+    """One trial in a plain worker process: its objective, and its start and end on the wall
+    clock [s since the epoch] (``time.time``, which the processes of one machine share). Its own
+    time, end - start, counts what Tune's ``time_total_s`` counts in Ray's workers: the
+    evaluation and the report.
     """
-    t = time.perf_counter()
+    start = time.time()
     m = tune.METHODS[method]
     values = tune.method_space(m, None).values(params)
     result = tune.evaluate(lambda s: m.policy(values, s), suites)
     objective = tune.report(result, suites, reference, MARGIN)["objective"]
-    return objective, time.perf_counter() - t
+    return objective, start, time.time()
 
 
 KERNEL_N = 20_000_000  #: iterations of the machine probe's pure-Python loop (about 1-2 s here)
@@ -270,9 +286,9 @@ def plain(setup: Setup, records: list[TrialRecord], workers: int) -> tuple[float
                 pool.submit(_plain_trial, setup.method.name, r.params, setup.suites, setup.reference) for r in batch
             ]
             for f, rec in zip(futures, batch, strict=True):
-                objective, seconds = f.result()
+                objective, start, end = f.result()
                 assert objective == rec.objective, f"trial {rec.number}: plain objective != Ray's"
-                own += seconds
+                own += end - start
     return time.perf_counter() - t0, own
 
 
@@ -352,7 +368,9 @@ def main() -> int:
                     f"({ref.walls[0]:.1f} s before the sweep, {ref.walls[1]:.1f} s after: {drift:+.1%} per trial)"
                     + (
                         f", in {w} plain processes {x['plain']:.1f} s; the trials' own time {x['trial_time']:.1f} s "
-                        f"in Ray's workers, {x['plain_trial_time']:.1f} s in the plain processes; the machine alone "
+                        f"in Ray's workers, {x['plain_trial_time']:.1f} s in the plain processes; the sweep "
+                        f"outside its trials {x['sweep'] - x['trial_time'] / w:.1f} s, of which the batch barrier "
+                        f"{x['barrier']:.1f} s; the machine alone "
                         "(pure-Python loop, "
                         f"{w} at once against one) {x['machine']:+.1%}"
                         if w > 1
@@ -381,7 +399,8 @@ def main() -> int:
         print(
             f"     trials' own time: {b['trial_time']:.1f} s in Ray's workers vs {b['serial_trial_time']:.1f} s "
             f"here ({b['trial_time'] / b['serial_trial_time'] - 1:+.1%}); outside the trials "
-            f"{b['sweep'] - b['trial_time'] / w:.1f} s of the sweep's wall; CPU: driver {b['driver_cpu']:.1f} s, "
+            f"{b['sweep'] - b['trial_time'] / w:.1f} s of the sweep's wall (the batch barrier {b['barrier']:.1f} s); "
+            f"CPU: driver {b['driver_cpu']:.1f} s, "
             f"Ray's processes {b['ray_cpu']:.1f} s"
         )
         if w > 1:
@@ -426,6 +445,12 @@ def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
                 x["trial_time"] / x["plain_trial_time"] - 1 for x in rs
             ]
             kinds["the machine alone: W pure-Python loops at once against one"] = [x["machine"] for x in rs]
+            kinds["the sweep's time outside its trials, share of one process / W"] = [
+                (x["sweep"] - x["trial_time"] / w) / (x["serial"] / w) for x in rs
+            ]
+            kinds["of it, the batch barrier (the slowest trial of each batch), share of one process / W"] = [
+                x["barrier"] / (x["serial"] / w) for x in rs
+            ]
         for phase in ("serial", "ray", "plain") if w > 1 else ("serial", "ray"):
             kinds[f"the host's steal, share of the busy CPUs' time ({phase})"] = [x[f"steal_{phase}"] for x in rs]
         for name, values in kinds.items():

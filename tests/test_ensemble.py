@@ -215,7 +215,7 @@ def test_training_figures_of_an_ensemble(ensemble, tmp_path):
     assert member_runs(ensemble) == [ensemble / "seed_3", ensemble / "seed_4"]
     assert validation_episodes(ensemble).episodes == 2  # the members' eval_episodes
     figures([str(ensemble), "--out", str(tmp_path)])
-    for name in ("learning_curve.png", "tracking_residual.png"):
+    for name in ("learning_curve.png", "tracking_residual-randomized-test.png", "tracking_residual-realistic-test.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 
 

@@ -311,6 +311,26 @@ def test_analysis_command_lines_fail_in_one_line(argv, capsys):
     assert err.startswith("astsmc-analysis") and "\n" not in err
 
 
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--seed", "4000000"], r"--seed: 4000000 needs one --suite, got 2"),  # the default: two suites
+        (["--suite", "realistic-test", "--seed", "5"], r"--seed"),  # a training seed
+        (["--suite", "realistic-validation"], r"'realistic-validation' is not a test suite"),
+        (["--suite", "realistic-test", "--seed", "4000100"], r"4000100 is not a seed of .realistic-test."),
+    ],
+)
+def test_training_figures_checks_suites_and_seed_before_loading(extra, message, tmp_path, capsys):
+    """The figures' suites and episode are checked before the run's model is read (tmp_path
+    holds none): a one-line error that names the bad value.
+    """
+    from astsmc_eval.analysis.cli import main
+
+    assert main(["training-figures", str(tmp_path), "--out", str(tmp_path / "out"), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and re.search(message, err), err
+
+
 def test_a_fifo_or_device_given_as_a_data_file_is_refused_without_blocking(tmp_path):
     """A FIFO would block the read forever; /dev/zero would be read up to the limit."""
     fifo = tmp_path / "suite.yaml"

@@ -426,7 +426,7 @@ def test_training_figures(smoke, tmp_path):
     from astsmc_eval.analysis.training_figures import main as figures
 
     figures([str(smoke), "--out", str(tmp_path)])
-    for name in ("learning_curve.png", "tracking_residual.png"):
+    for name in ("learning_curve.png", "tracking_residual-randomized-test.png", "tracking_residual-realistic-test.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
     from astsmc_eval.analysis.training_figures import validation_episodes
 

@@ -1,15 +1,17 @@
 """Figures of a training run: the learning curve and ASTSMC against ASTSMC + residual.
 
-Run: ``astsmc-analysis training-figures RUN_DIR [--out DIR] [--suite randomized-test] [--seed
+Run: ``astsmc-analysis training-figures RUN_DIR [--out DIR] [--suite SUITE ...] [--seed
 SEED]`` (RUN_DIR: a run of ``astsmc-train``, an ensemble's folder (``--seeds``), or a shipped
 model's folder, e.g. ``eval/shipped/residual-sac``). Writes ``learning_curve.png`` (validation
 RMS [deg] against agent decisions, from the run's ``validation.json``, one curve per member of
 an ensemble and the ensemble's own validation RMS, with the levels of ASTSMC (Table 1), of the
 base the residual was trained on when its adaptation gain differs, and of PID (the
 conservative design and ``pid-tuned``) on the same validation episodes, the run's
-``eval_suite``, drawn) and ``tracking_residual.png`` (the three joints on one episode of the
-test suite ``--suite``, ASTSMC alone and with the run's best agent, or the ensemble). Every
-rollout has its suite's sensing.
+``eval_suite``, drawn) and, for each test suite of ``--suite`` (default ``randomized-test``
+and ``realistic-test``), ``tracking_residual-SUITE.png`` (the three joints [deg] on one episode
+of the suite: Table 1's ASTSMC alone, the run's base alone when its adaptation gain is not
+Table 1's, and the base with the run's best agent, or the ensemble). Every rollout has its
+suite's sensing.
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ def _levels(policy: ResidualAgentPolicy, episodes: Suite) -> list[tuple[str, flo
     refs: list[tuple[str, Any, str]] = [("ASTSMC (Table 1)", ASTSMC(), "tab:blue")]
     if policy.controller is not None and not np.array_equal(policy.controller.kappa, ASTSMC().kappa):
         kappa = float(policy.controller.kappa[0])
-        refs.append((f"base alone (ASTSMC, kappa {kappa:.3g})", policy.controller, "tab:cyan"))
+        refs.append((f"base alone (ASTSMC, kappa {kappa:.3g} 1/deg^2)", policy.controller, "tab:cyan"))
     twin = {p.stem: test for test, p in VALIDATION_TWINS.items()}.get(episodes.name)
     refs.append(("PID (conservative)", make_policy("pid-conservative"), "tab:green"))
     refs.append(("pid-tuned", make_policy("pid-tuned", suite=twin), "tab:olive"))
@@ -125,26 +127,27 @@ def learning_curve(run: Path, policy: ResidualAgentPolicy, path: Path) -> None:
 def tracking_comparison(
     policy: ResidualAgentPolicy, path: Path, seed: int | None = None, suite_name: str = "randomized-test"
 ) -> None:
-    """One episode of the test suite ``suite_name``: ASTSMC alone against ASTSMC + the residual agent."""
+    """One episode of the test suite ``suite_name``: Table 1's ASTSMC alone against the agent
+    (its base + the residual), and the agent's base alone when its adaptation gain is not
+    Table 1's; the legend gives each line's RMS per joint [deg].
+    """
     import matplotlib.pyplot as plt
 
     suite = get_suite(suite_name)
     seed = suite.seeds[0] if seed is None else seed
-    base = rollout(ASTSMC(), suite.scenario, [seed], record=True, **suite.env_settings)
-    res = rollout(policy, suite.scenario, [seed], record=True, **suite.env_settings)
+    lines = [("ASTSMC (Table 1)", ASTSMC(), "tab:blue")]
+    name = "ASTSMC"
+    if policy.controller is not None and not np.array_equal(policy.controller.kappa, ASTSMC().kappa):
+        name = f"ASTSMC, kappa {float(policy.controller.kappa[0]):.3g} 1/deg^2"
+        lines.append((f"base alone ({name})", policy.controller, "tab:cyan"))
+    lines.append((f"{name} + residual", policy, "tab:red"))
+    runs = [(label, rollout(p, suite.scenario, [seed], record=True, **suite.env_settings), c) for label, p, c in lines]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    first = runs[0][1]
     for j, ax in enumerate(axes):
-        ax.plot(base.time, base.theta_ref[0, :, j], "k--", lw=1.0, label="reference")
-        ax.plot(
-            base.time, base.theta[0, :, j], color="tab:blue", lw=1.1, label=f"ASTSMC (RMS {base.rms()[0, j]:.2f} deg)"
-        )
-        ax.plot(
-            res.time,
-            res.theta[0, :, j],
-            color="tab:red",
-            lw=1.1,
-            label=f"ASTSMC + residual (RMS {res.rms()[0, j]:.2f} deg)",
-        )
+        ax.plot(first.time, first.theta_ref[0, :, j], "k--", lw=1.0, label="reference")
+        for label, r, colour in runs:
+            ax.plot(r.time, r.theta[0, :, j], color=colour, lw=1.1, label=f"{label} (RMS {r.rms()[0, j]:.2f} deg)")
         ax.set_ylabel(f"theta_{j + 1} [deg]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
@@ -155,6 +158,11 @@ def tracking_comparison(
     plt.close(fig)
 
 
+def tracking_file(suite: str) -> str:
+    """The tracking figure's file name for ``suite``."""
+    return f"tracking_residual-{suite}.png"
+
+
 PROG = "astsmc-analysis training-figures"
 
 
@@ -163,11 +171,16 @@ def parser() -> Parser:
     p = Parser(prog=PROG, description="Figures of a training run.")
     p.add_argument("run", help="the run's folder (written by astsmc-train), or a shipped model's")
     p.add_argument("--out", help="output folder (default: the run's folder)")
-    p.add_argument("--suite", default="randomized-test", help="test suite of the tracking figure")
+    p.add_argument(
+        "--suite",
+        nargs="+",
+        default=["randomized-test", "realistic-test"],
+        help="test suites of the tracking figures, one figure each (default: randomized-test realistic-test)",
+    )
     p.add_argument(
         "--seed",
         type=bounded_int(FIRST_TEST_SEED, 2**62),  # the figure is titled with a test suite: a test seed
-        help="the tracking figure's episode, a seed of --suite (default: its first)",
+        help="the tracking figure's episode, a seed of --suite when it names one suite (default: each suite's first)",
     )
     return p
 
@@ -183,15 +196,23 @@ def body(args: Any) -> int:
     check_out_dir(args.out or run_dir)
     run = run_dir
     out = Path(args.out) if args.out else run
+    suites = [get_suite(name) for name in dict.fromkeys(args.suite)]
+    for suite in suites:
+        if suite.seeds[0] < FIRST_TEST_SEED:
+            raise ValueError(f"--suite: {suite.name!r} is not a test suite (its seeds start at {suite.seeds[0]})")
+    if args.seed is not None:
+        if len(suites) != 1:
+            raise ValueError(f"--seed: {args.seed} needs one --suite, got {len(suites)}: {[s.name for s in suites]}")
+        if args.seed not in suites[0].seeds:
+            first, last = suites[0].seeds[0], suites[0].seeds[-1]
+            raise ValueError(f"--seed: {args.seed} is not a seed of {suites[0].name!r} ({first}-{last})")
     policy = load_residual_agent(model_file(run))
     learning_curve(run, policy, out / "learning_curve.png")
-    suite = get_suite(args.suite)
-    if suite.seeds[0] < FIRST_TEST_SEED:
-        raise ValueError(f"--suite: {args.suite!r} is not a test suite (its seeds start at {suite.seeds[0]})")
-    if args.seed is not None and args.seed not in suite.seeds:
-        raise ValueError(f"--seed: {args.seed} is not a seed of {suite.name!r} ({suite.seeds[0]}-{suite.seeds[-1]})")
-    tracking_comparison(policy, out / "tracking_residual.png", args.seed, args.suite)
-    print(f"wrote {out / 'learning_curve.png'} and {out / 'tracking_residual.png'}")
+    written = [out / "learning_curve.png"]
+    for suite in suites:
+        tracking_comparison(policy, out / tracking_file(suite.name), args.seed, suite.name)
+        written.append(out / tracking_file(suite.name))
+    print(f"wrote {', '.join(str(w) for w in written)}")
     return 0
 
 
