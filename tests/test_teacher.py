@@ -236,7 +236,9 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
     cfg = tmp_path / "c.yml"
     cfg.write_text(yaml.safe_dump(tiny))
     a = tmp_path / "a"
+    # one torch thread a run: CI runs the slow set on 2 cores with 2 pytest workers
     argv = ["--algo", "sac", "--timesteps", "720", "--seed", "0", "--config", str(cfg), "--no-progress"]
+    argv += ["--threads", "1"]
     assert main([*argv, "--out", str(a)]) == 0
     assert "warm start: 24000 samples of the teacher cloned" in capsys.readouterr().err
     done = json.loads((a / "warm_start.json").read_text())
@@ -251,7 +253,7 @@ def test_a_warm_started_run_starts_near_its_teacher_and_resumes_bit_for_bit(tmp_
 
         assert load_sb3_policy(a / "best_model.zip").observation_space.shape == (16,)
     b = killed_after(a, 240, tmp_path / "b")
-    assert main(["--out", str(b), "--resume", "--no-progress"]) == 0
+    assert main(["--out", str(b), "--resume", "--no-progress", "--threads", "1"]) == 0
     err = capsys.readouterr().err
     assert "resuming from model_240_steps" in err and "warm start" not in err
     assert sidecars(b / "checkpoints")[-1] == 720
