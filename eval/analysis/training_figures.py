@@ -53,12 +53,21 @@ def model_file(run: Path) -> Path:
     raise ValueError(f"{str(run)!r}: no best_model.zip (a run of astsmc-train) or model.zip (a shipped model)")
 
 
+def _other_base(policy: ResidualAgentPolicy) -> str | None:
+    """The name of the agent's base when its adaptation gain kappa [1/deg^2] is not Table 1's
+    (its own line on the figures); None when the base is Table 1's ASTSMC or there is none.
+    """
+    if policy.controller is None or np.array_equal(policy.controller.kappa, ASTSMC().kappa):
+        return None
+    return f"ASTSMC, kappa {float(policy.controller.kappa[0]):.3g} 1/deg^2"
+
+
 def _levels(policy: ResidualAgentPolicy, episodes: Suite) -> list[tuple[str, float, str]]:
     """(label, validation RMS [deg], colour) of the reference controllers of a run's agent."""
     refs: list[tuple[str, Any, str]] = [("ASTSMC (Table 1)", ASTSMC(), "tab:blue")]
-    if policy.controller is not None and not np.array_equal(policy.controller.kappa, ASTSMC().kappa):
-        kappa = float(policy.controller.kappa[0])
-        refs.append((f"base alone (ASTSMC, kappa {kappa:.3g} 1/deg^2)", policy.controller, "tab:cyan"))
+    base = _other_base(policy)
+    if base is not None:
+        refs.append((f"base alone ({base})", policy.controller, "tab:cyan"))
     twin = {p.stem: test for test, p in VALIDATION_TWINS.items()}.get(episodes.name)
     refs.append(("PID (conservative)", make_policy("pid-conservative"), "tab:green"))
     refs.append(("pid-tuned", make_policy("pid-tuned", suite=twin), "tab:olive"))
@@ -136,11 +145,10 @@ def tracking_comparison(
     suite = get_suite(suite_name)
     seed = suite.seeds[0] if seed is None else seed
     lines = [("ASTSMC (Table 1)", ASTSMC(), "tab:blue")]
-    name = "ASTSMC"
-    if policy.controller is not None and not np.array_equal(policy.controller.kappa, ASTSMC().kappa):
-        name = f"ASTSMC, kappa {float(policy.controller.kappa[0]):.3g} 1/deg^2"
-        lines.append((f"base alone ({name})", policy.controller, "tab:cyan"))
-    lines.append((f"{name} + residual", policy, "tab:red"))
+    base = _other_base(policy)
+    if base is not None:
+        lines.append((f"base alone ({base})", policy.controller, "tab:cyan"))
+    lines.append((f"{base or 'ASTSMC'} + residual", policy, "tab:red"))
     runs = [(label, rollout(p, suite.scenario, [seed], record=True, **suite.env_settings), c) for label, p, c in lines]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     first = runs[0][1]
@@ -210,8 +218,8 @@ def body(args: Any) -> int:
     learning_curve(run, policy, out / "learning_curve.png")
     written = [out / "learning_curve.png"]
     for suite in suites:
-        tracking_comparison(policy, out / tracking_file(suite.name), args.seed, suite.name)
         written.append(out / tracking_file(suite.name))
+        tracking_comparison(policy, written[-1], args.seed, suite.name)
     print(f"wrote {', '.join(str(w) for w in written)}")
     return 0
 
