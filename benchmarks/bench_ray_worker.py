@@ -47,7 +47,7 @@ from threadpoolctl import threadpool_limits
 
 from astsmc_eval import tune
 from astsmc_eval.ray_cluster import one_thread, ray_session
-from astsmc_eval.sweep import TrialRecord, make_study, run_sweep
+from astsmc_eval.sweep import TellOrder, TrialRecord, make_study, run_sweep
 from astsmc_gym.metrics import ci95
 from astsmc_gym.suites import VALIDATION_TWINS
 
@@ -56,7 +56,7 @@ def points(setup: Setup, n: int) -> list[dict[str, Any]]:
     """The first ``n`` points a seed-0 study proposes with no results told: the method's shipped
     starts, then the TPE sampler's random start-up points.
     """
-    study, _, _ = make_study(setup.space, SEED, setup.starts[:n], (), 1)
+    study, _, _ = make_study(setup.space, SEED, setup.starts[:n], (), TellOrder(1, "batch"))
     dist = setup.space.distributions()
     return [dict(study.ask(dist).params) for _ in range(n)]
 

@@ -5,10 +5,11 @@ For W = 1 and W = 2 workers, each round runs ``astsmc-tune``'s engine as the com
 (:func:`astsmc_eval.sweep.run_sweep` on :func:`astsmc_eval.ray_cluster.ray_session`, the
 trainable :func:`astsmc_eval.tune.classical_trainable`, ``trials.json`` written after every
 trial), and the same trials in this process: a fresh study of the sweep's seed and starts
-(:func:`astsmc_eval.sweep.make_study`) asks a batch of W, evaluates each proposal
-(``space.values`` -> :func:`astsmc_eval.tune.evaluate` -> :func:`astsmc_eval.tune.report`) and
-tells, batch by batch. The serial reference therefore includes the sampler's ask and tell, as the
-sweep does; its proposals and objectives must equal the Ray sweep's bit for bit (asserted).
+(:func:`astsmc_eval.sweep.make_study`) asks, evaluates each proposal (``space.values`` ->
+:func:`astsmc_eval.tune.evaluate` -> :func:`astsmc_eval.tune.report`) and tells, one trial after
+another, in the order of the sweep's ``--schedule`` (:class:`astsmc_eval.sweep.TellOrder`). The
+serial reference therefore includes the sampler's ask and tell, as the sweep does; its proposals
+and objectives must equal the Ray sweep's bit for bit (asserted).
 
 The machine drifts: the same serial trials can take 10 % longer in one phase of a run than in
 another (docs/speed.md), as much as the goal. So the serial reference brackets the sweep: its
@@ -34,7 +35,9 @@ Prints, for each W (the min over ``--repeats`` rounds of each time):
   than the others ran on a slower machine;
 * where the time went: the trials' own time in the workers (Tune's ``time_total_s``) against
   the same trials here and in the plain processes, the driver's CPU time and that of Ray's own
-  processes (GCS, raylet, ...).
+  processes (GCS, raylet, ...); and, of the sweep's time outside its trials, the schedule's own
+  wait (:func:`schedule_wait`: workers idle because the sampler must hear earlier trials first,
+  the batch barrier under ``batch``).
 
 PASS/FAIL is against overhead(2) < 10 % for the sweep proper; the exit status is 0 either way
 unless ``--check`` is given. The machine is shared: the load average at start and end is printed.
@@ -48,13 +51,14 @@ below the goal, FAIL when it lies above, and UNDECIDED when it straddles it. Sho
 (``--trials 16``) and ``--workers 2`` (skip W = 1) give more rounds for the same time.
 
 Run: ``python benchmarks/bench_tune.py [--trials 16] [--episodes 100] [--method pid-bandwidth]
-[--repeats 1] [--workers 1 2] [--check]``.
+[--schedule batch|window] [--repeats 1] [--workers 1 2] [--check]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import heapq
 import multiprocessing
 import os
 import statistics
@@ -62,7 +66,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
@@ -71,7 +75,7 @@ from threadpoolctl import threadpool_limits
 from astsmc_eval import sweep, tune
 from astsmc_eval.io import write_json_atomic
 from astsmc_eval.ray_cluster import one_thread, ray_session
-from astsmc_eval.sweep import TrialRecord, make_study, run_sweep
+from astsmc_eval.sweep import TellOrder, TrialRecord, heard, make_study, run_sweep
 from astsmc_gym.metrics import ci95
 from astsmc_gym.suites import VALIDATION_TWINS
 
@@ -132,7 +136,7 @@ def _tree() -> dict[int, tuple[str, float]]:
     return out
 
 
-def ray_sweep(setup: Setup, trials: int, workers: int, tmp: Path) -> dict[str, Any]:
+def ray_sweep(setup: Setup, trials: int, workers: int, schedule: str, tmp: Path) -> dict[str, Any]:
     """Run the sweep on a fresh local Ray with ``workers`` CPUs; its times and records."""
     out = Path(tempfile.mkdtemp(prefix=f"w{workers}-", dir=tmp))
     records: dict[int, TrialRecord] = {}
@@ -153,6 +157,7 @@ def ray_sweep(setup: Setup, trials: int, workers: int, tmp: Path) -> dict[str, A
             workers=workers,
             seed=SEED,
             out=out,
+            schedule=schedule,
             starts=setup.starts[:trials],
             on_record=on_record,
         )
@@ -169,54 +174,57 @@ def ray_sweep(setup: Setup, trials: int, workers: int, tmp: Path) -> dict[str, A
         "shutdown": t3 - t2,
         "records": done,
         "trial_time": sum(r.wall_time_s for r in done),
-        "barrier": barrier(done, workers),
+        "wait": schedule_wait([r.wall_time_s for r in done], workers, schedule),
         "driver_cpu": driver,
         "ray_cpu": cpu["ray"],
     }
 
 
-def barrier(records: list[TrialRecord], workers: int) -> float:
-    """The sweep's wall time spent waiting at its batch barriers [s]: in each batch of
-    ``workers`` trials, the slowest trial's time minus the batch's mean, summed over the batches
-    (a worker whose trial ends first idles until the batch's last one ends; ideal scaling of one
-    process assumes it never does).
+def schedule_wait(times: list[float], workers: int, schedule: str) -> float:
+    """The sweep's wall time spent waiting on its schedule [s]: the wall time of trials of these
+    durations on ``workers`` workers with no overhead at all, trial n starting (in number order)
+    on the first free worker once trials 0 .. heard(n) - 1 have ended
+    (:func:`astsmc_eval.sweep.heard`), minus the ideal sum / W. Under ``batch`` it is the sum
+    over the batches of the slowest trial's time minus the batch's mean (the batch barrier).
     """
-    total = 0.0
-    for b in range(0, len(records), workers):
-        times = [r.wall_time_s for r in records[b : b + workers]]
-        total += max(times) - statistics.fmean(times)
-    return total
+    ends: list[float] = []
+    free = [0.0] * workers
+    for n, t in enumerate(times):
+        ready = max(ends[: heard(n, workers, schedule)], default=0.0)
+        start = max(ready, heapq.heappop(free))
+        ends.append(start + t)
+        heapq.heappush(free, start + t)
+    return max(ends, default=0.0) - sum(times) / workers
 
 
 class Serial:
-    """The sweep's trials in this process, batch by batch through the same sampler, in parts
-    (:meth:`run`), so that they can bracket the Ray sweep; :meth:`check` asserts the same points
-    and the same objectives as the sweep's, bit for bit.
+    """The sweep's trials in this process, one after another through the same sampler in the
+    schedule's order, in parts (:meth:`run`), so that they can bracket the Ray sweep;
+    :meth:`check` asserts the same points and the same objectives as the sweep's, bit for bit.
     """
 
-    def __init__(self, setup: Setup, trials: int, workers: int) -> None:
-        self.setup, self.workers = setup, workers
-        self.study, _, _ = make_study(setup.space, SEED, setup.starts[:trials], (), workers)
+    def __init__(self, setup: Setup, trials: int, workers: int, schedule: str) -> None:
+        self.setup = setup
+        self.order = TellOrder(workers, schedule)
+        self.study, _, _ = make_study(setup.space, SEED, setup.starts[:trials], (), self.order)
         self.done: list[tuple[dict[str, Any], float]] = []  # (params, objective) of each trial
         self.walls: list[float] = []  # wall time of each part [s]
         self.trial_time = 0.0  # the trials' own time [s]
 
     def run(self, trials: int) -> None:
-        """The next ``trials`` trials (a multiple of the batch size W)."""
+        """The next ``trials`` trials."""
         t0 = time.perf_counter()
         dist = self.setup.space.distributions()
-        for _ in range(0, trials, self.workers):
-            asked = [self.study.ask(dist) for _ in range(self.workers)]
-            values = []
-            for trial in asked:
-                t = time.perf_counter()
-                v = self.setup.space.values(trial.params)
-                result = tune.evaluate(lambda s, v=v: self.setup.method.policy(v, s), self.setup.suites)
-                values.append(tune.report(result, self.setup.suites, self.setup.reference, MARGIN)["objective"])
-                self.trial_time += time.perf_counter() - t
-            for trial, value in zip(asked, values, strict=True):
-                self.study.tell(trial, value)
-                self.done.append((trial.params, value))
+        for _ in range(trials):
+            assert self.order.may_ask()  # every earlier trial has finished
+            trial = self.study.ask(dist)
+            t = time.perf_counter()
+            v = self.setup.space.values(trial.params)
+            result = tune.evaluate(lambda s, v=v: self.setup.method.policy(v, s), self.setup.suites)
+            value = tune.report(result, self.setup.suites, self.setup.reference, MARGIN)["objective"]
+            self.trial_time += time.perf_counter() - t
+            self.order.finished(self.order.take(), lambda trial=trial, value=value: self.study.tell(trial, value))
+            self.done.append((trial.params, value))
         self.walls.append(time.perf_counter() - t0)
 
     def check(self, records: list[TrialRecord]) -> None:
@@ -272,23 +280,32 @@ def machine_probe(workers: int, pairs: int = 3) -> float:
     return statistics.fmean(ratios)
 
 
-def plain(setup: Setup, records: list[TrialRecord], workers: int) -> tuple[float, float]:
-    """Wall time of the same trials in ``workers`` spawned processes without Ray, batch by batch
-    (the machine's own scaling; process start-up and imports included), and the trials' own
-    time in those processes [s]; asserts the objectives.
+def plain(setup: Setup, records: list[TrialRecord], workers: int, schedule: str) -> tuple[float, float]:
+    """Wall time of the same trials in ``workers`` spawned processes without Ray, each trial n
+    submitted (in number order) once trials 0 .. heard(n) - 1 have ended, as the sweep's schedule
+    starts them (the machine's own scaling; process start-up and imports included), and the
+    trials' own time in those processes [s]; asserts the objectives.
     """
     t0, own = time.perf_counter(), 0.0
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(workers, mp_context=ctx, initializer=one_thread) as pool:
-        for b in range(0, len(records), workers):
-            batch = records[b : b + workers]
-            futures = [
-                pool.submit(_plain_trial, setup.method.name, r.params, setup.suites, setup.reference) for r in batch
-            ]
-            for f, rec in zip(futures, batch, strict=True):
-                objective, start, end = f.result()
-                assert objective == rec.objective, f"trial {rec.number}: plain objective != Ray's"
-                own += end - start
+        running: dict[Future[tuple[float, float, float]], TrialRecord] = {}
+        ended: set[int] = set()
+        for rec in records:
+            while len(running) == workers or not ended.issuperset(range(heard(rec.number, workers, schedule))):
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for f in done:
+                    objective, start, end = f.result()
+                    r = running.pop(f)
+                    assert objective == r.objective, f"trial {r.number}: plain objective != Ray's"
+                    own += end - start
+                    ended.add(r.number)
+            f = pool.submit(_plain_trial, setup.method.name, rec.params, setup.suites, setup.reference)
+            running[f] = rec
+        for f, r in running.items():
+            objective, start, end = f.result()
+            assert objective == r.objective, f"trial {r.number}: plain objective != Ray's"
+            own += end - start
     return time.perf_counter() - t0, own
 
 
@@ -315,6 +332,12 @@ def main() -> int:
     p.add_argument("--suites", nargs="+", default=[s.stem for s in VALIDATION_TWINS.values()])
     p.add_argument("--episodes", type=int, default=100, help="episodes per suite (default 100)")
     p.add_argument("--trials", type=int, default=16)
+    p.add_argument(
+        "--schedule",
+        choices=sweep.SCHEDULES,
+        default=tune.DEFAULT_SCHEDULE,
+        help=f"the sweep's schedule (default {tune.DEFAULT_SCHEDULE}, astsmc-tune's)",
+    )
     p.add_argument("--repeats", type=int, default=1, help="rounds; each time is the min over them, and >= 2 pairs them")
     p.add_argument("--workers", type=int, nargs="+", default=[1, 2], choices=[1, 2], help="W to run (default 1 2)")
     p.add_argument("--check", action="store_true", help="exit 1 unless the 2-worker overhead passes the goal")
@@ -332,27 +355,28 @@ def main() -> int:
     setup = Setup(args.method, args.suites, args.episodes)
     episodes = sum(s.episodes for s in setup.suites)
     print(
-        f"{args.method}: {args.trials} trials x {len(setup.suites)} suites ({episodes} episodes a trial); "
+        f"{args.method}: {args.trials} trials x {len(setup.suites)} suites ({episodes} episodes a trial), "
+        f"schedule {args.schedule}; "
         f"ASTSMC reference {time.perf_counter() - t:.1f} s"
     )
     runs: dict[int, list[dict[str, Any]]] = {w: [] for w in sorted(set(args.workers))}
     with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp:
         for r in range(args.repeats):
             for w in runs:
-                ref = Serial(setup, args.trials, w)
+                ref = Serial(setup, args.trials, w, args.schedule)
                 first = args.trials // (2 * w) * w  # the first half of the batches, before the sweep
                 s0 = steal()
                 ref.run(first)
                 s1 = steal()
                 with tune_cache_only(args.tune_cache):
-                    ray = ray_sweep(setup, args.trials, w, Path(tmp))
+                    ray = ray_sweep(setup, args.trials, w, args.schedule, Path(tmp))
                 s2 = steal()
                 ref.run(args.trials - first)
                 s3 = steal()
                 records = ray.pop("records")
                 ref.check(records)
                 ray["plain"], ray["plain_trial_time"] = (
-                    plain(setup, records, w) if w > 1 else (sum(ref.walls), ref.trial_time)
+                    plain(setup, records, w, args.schedule) if w > 1 else (sum(ref.walls), ref.trial_time)
                 )
                 # stolen share of the busy CPUs' time: 1 busy CPU in one process, w on Ray and in the plain ones
                 ray["steal_serial"] = (s1 - s0 + s3 - s2) / sum(ref.walls)
@@ -369,8 +393,8 @@ def main() -> int:
                     + (
                         f", in {w} plain processes {x['plain']:.1f} s; the trials' own time {x['trial_time']:.1f} s "
                         f"in Ray's workers, {x['plain_trial_time']:.1f} s in the plain processes; the sweep "
-                        f"outside its trials {x['sweep'] - x['trial_time'] / w:.1f} s, of which the batch barrier "
-                        f"{x['barrier']:.1f} s; the machine alone "
+                        f"outside its trials {x['sweep'] - x['trial_time'] / w:.1f} s, of which the schedule's wait "
+                        f"{x['wait']:.1f} s; the machine alone "
                         "(pure-Python loop, "
                         f"{w} at once against one) {x['machine']:+.1%}"
                         if w > 1
@@ -399,7 +423,7 @@ def main() -> int:
         print(
             f"     trials' own time: {b['trial_time']:.1f} s in Ray's workers vs {b['serial_trial_time']:.1f} s "
             f"here ({b['trial_time'] / b['serial_trial_time'] - 1:+.1%}); outside the trials "
-            f"{b['sweep'] - b['trial_time'] / w:.1f} s of the sweep's wall (the batch barrier {b['barrier']:.1f} s); "
+            f"{b['sweep'] - b['trial_time'] / w:.1f} s of the sweep's wall (the schedule's wait {b['wait']:.1f} s); "
             f"CPU: driver {b['driver_cpu']:.1f} s, "
             f"Ray's processes {b['ray_cpu']:.1f} s"
         )
@@ -448,8 +472,8 @@ def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
             kinds["the sweep's time outside its trials, share of one process / W"] = [
                 (x["sweep"] - x["trial_time"] / w) / (x["serial"] / w) for x in rs
             ]
-            kinds["of it, the batch barrier (the slowest trial of each batch), share of one process / W"] = [
-                x["barrier"] / (x["serial"] / w) for x in rs
+            kinds["of it, the schedule's wait (idle workers), share of one process / W"] = [
+                x["wait"] / (x["serial"] / w) for x in rs
             ]
         for phase in ("serial", "ray", "plain") if w > 1 else ("serial", "ray"):
             kinds[f"the host's steal, share of the busy CPUs' time ({phase})"] = [x[f"steal_{phase}"] for x in rs]

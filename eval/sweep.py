@@ -8,12 +8,23 @@ One sweep
 * the sampler is ``optuna.samplers.TPESampler(seed=SEED)`` in a study of this module's
   making, handed to ``ray.tune.search.optuna.OptunaSearch``; the first trials are the
   hand-made ``starts`` (enqueued), then TPE (its first 10 trials random);
-* ``ray.tune.search.ConcurrencyLimiter(max_concurrent=W, batch=True)``: trials run in batches
-  of W (``--workers``), and the sampler hears a batch's results only when the whole batch has
-  finished. The sampler's history at every proposal is therefore fixed by W and the seed, not
-  by which trial happened to finish first: **the same command with the same W gives the same
-  trials**, on one machine or a cluster (a trial's objective is deterministic; a trial stopped
-  early by a scheduler is not, as its rungs depend on the other trials' timing);
+* :class:`Scheduled` wraps that searcher (as Tune's ``ConcurrencyLimiter`` does) and decides
+  when the sampler proposes and what it has heard: trial n is proposed only once the sampler
+  has been told the results of trials 0 .. h(n) - 1, in number order, and of no other trial
+  (:func:`heard`; W = ``--workers``, the trials at once):
+
+  - ``batch``: h(n) = W floor(n / W): trials run in batches of W, and the sampler hears a
+    batch when the whole batch has finished (a worker whose trial ends first waits for the
+    batch's last one);
+  - ``window``: h(n) = max(0, n - W + 1): trial n is proposed as soon as trial n - W has
+    finished, with trials n - W + 1 .. n - 1 still running or unheard; no batch barrier, and the
+    sampler is W - 1 trials behind at every proposal.
+
+  The sampler's history at every proposal is therefore fixed by the schedule, W and the seed,
+  not by which trial happened to finish first: **the same command with the same W and schedule
+  gives the same trials**, on one machine or a cluster (a trial's objective is deterministic;
+  a trial stopped early by a scheduler is not, as its rungs depend on the other trials'
+  timing). At most W trials run at once under either schedule; W = 1 makes the two the same;
 * each trial asks Ray for one CPU (``resources``); a ``scheduler`` (ASHA for training trials)
   may stop a trial early, its last reported objective then being its value (a training trial
   reports ``train:timesteps`` and ``train:budget``, which tell a stopped one);
@@ -26,12 +37,13 @@ After every trial, the records (:class:`TrialRecord`: number, sampled point, obj
 feasibility, metrics, wall time) are written to ``OUT/trials.json`` (exact floats; what a
 resume reads) by the caller's ``on_record``. A resume never unpickles Ray's state (a run
 folder is data: nothing in it may execute code). It rebuilds the study instead: a fresh
-sampler with the same seed, the same starts enqueued, and the recorded trials replayed batch
-by batch with Optuna's ask-and-tell, each proposal checked against the recorded point (a
-mismatch, which means another sampler, space or seed, is a one-line error). Only whole
-batches of the longest run of consecutive trial numbers are replayed; the rest are run again,
-and give the same points and values. The sampler then stands exactly where an uninterrupted
-sweep's stood, so a resumed sweep ends with the same trials (tested).
+sampler with the same seed, the same starts enqueued, and the longest run of consecutive
+recorded trials from 0 replayed with Optuna's ask-and-tell in the schedule's order (each told
+when the schedule lets the sampler hear it, those not yet due held and told later), each
+proposal checked against the recorded point (a mismatch, which means another sampler, space,
+seed or schedule, is a one-line error). The records after a gap are run again, and give the
+same points and values. The sampler then stands exactly where an uninterrupted sweep's stood,
+so a resumed sweep ends with the same trials (tested).
 """
 
 from __future__ import annotations
@@ -51,7 +63,20 @@ from astsmc_eval.ray_cluster import require_ray
 from astsmc_eval.search_space import SearchSpace
 from astsmc_gym.schema import StrictModel
 
-__all__ = ["MAX_TRIALS", "STUDY", "TrialData", "TrialRecord", "keep_actors", "make_study", "replayable", "run_sweep"]
+__all__ = [
+    "MAX_TRIALS",
+    "SCHEDULES",
+    "STUDY",
+    "TellOrder",
+    "TrialData",
+    "TrialRecord",
+    "heard",
+    "keep_actors",
+    "make_study",
+    "replayable",
+    "run_sweep",
+    "scheduled",
+]
 
 MAX_TRIALS = 100_000  #: trials in one sweep
 STUDY = "astsmc-tune"  #: the Optuna study's name
@@ -111,26 +136,84 @@ class TrialRecord:
         return cls(**data.model_dump())
 
 
-def replayable(records: Sequence[TrialRecord], workers: int) -> list[TrialRecord]:
-    """The records a resume replays: the longest run of consecutive numbers from 0, cut to
-    whole batches of ``workers`` (the rest are run again).
+SCHEDULES = ("batch", "window")  #: when the sampler proposes and what it has heard (module docstring)
+
+
+def heard(number: int, workers: int, schedule: str) -> int:
+    """How many trials the sampler has been told, trials 0 .. h - 1, when it proposes trial
+    ``number``: ``batch`` h = W floor(n / W), ``window`` h = max(0, n - W + 1).
+
+    Raises:
+        ValueError: an unknown schedule.
+    """
+    if schedule == "batch":
+        return workers * (number // workers)
+    if schedule == "window":
+        return max(0, number - workers + 1)
+    raise ValueError(f"schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
+
+
+class TellOrder:
+    """The sweep's order of ask and tell (:func:`heard`), shared by the Tune searcher
+    (:func:`run_sweep`), the replay of a resume (:func:`make_study`) and any serial reference.
+
+    A finished trial's tell is held (:meth:`finished`) until the schedule lets the sampler
+    hear it; :meth:`may_ask` tells what is due, in number order, and says whether the next
+    trial may be proposed; :meth:`take` gives it its number.
+    """
+
+    def __init__(self, workers: int, schedule: str) -> None:
+        heard(0, workers, schedule)  # an unknown schedule is an error here
+        self.workers, self.schedule = workers, schedule
+        self.asked = 0  #: trials proposed (the next one's number)
+        self.told = 0  #: trials the sampler has heard (0 .. told - 1)
+        self._held: dict[int, Callable[[], None]] = {}
+
+    def may_ask(self) -> bool:
+        """Tell the held trials that are due for the next proposal; whether it may be made now
+        (every trial it must hear has finished).
+        """
+        due = heard(self.asked, self.workers, self.schedule)
+        while self.told < due and self.told in self._held:
+            self._held.pop(self.told)()
+            self.told += 1
+        return self.told == due
+
+    def take(self) -> int:
+        """The number of the trial just proposed."""
+        self.asked += 1
+        return self.asked - 1
+
+    def finished(self, number: int, tell: Callable[[], None]) -> None:
+        """Trial ``number`` finished; ``tell()`` tells the sampler, when it is due."""
+        self._held[number] = tell
+
+
+def replayable(records: Sequence[TrialRecord]) -> list[TrialRecord]:
+    """The records a resume replays: the longest run of consecutive numbers from 0 (the rest
+    are run again).
     """
     by_number = {r.number: r for r in records}
     run = []
     while len(run) in by_number:
         run.append(by_number[len(run)])
-    return run[: len(run) - len(run) % workers]
+    return run
 
 
 def make_study(
-    space: SearchSpace, seed: int, starts: Sequence[Mapping[str, Any]], replay: Sequence[TrialRecord], workers: int
+    space: SearchSpace,
+    seed: int,
+    starts: Sequence[Mapping[str, Any]],
+    replay: Sequence[TrialRecord],
+    order: TellOrder,
 ) -> tuple[Any, Any, Any]:
-    """The Optuna study a sweep proposes from, with ``replay`` already told: ``(study, sampler,
-    storage)``.
+    """The Optuna study a sweep proposes from, with ``replay`` (consecutive records from 0)
+    asked in ``order`` (fresh) and told as it lets: ``(study, sampler, storage)``. The replayed
+    trials whose tells are not due yet stay held in ``order``.
 
     Raises:
-        ValueError: when a replayed proposal differs from its record (another seed, space or
-            sampler version made the records).
+        ValueError: when a replayed proposal differs from its record (another seed, space,
+            schedule or sampler version made the records).
     """
     import optuna
 
@@ -141,25 +224,67 @@ def make_study(
     for start in starts:
         study.enqueue_trial(dict(start))
     dist = space.distributions()
-    for b in range(0, len(replay), workers):
-        batch = replay[b : b + workers]
-        asked = [study.ask(dist) for _ in batch]
-        for trial, rec in zip(asked, batch, strict=True):
-            if trial.number != rec.number or trial.params != rec.params:
-                raise ValueError(
-                    f"trials.json: trial {rec.number} was {rec.params}, but this sweep's sampler proposes "
-                    f"{trial.params} there (the records come from another seed, space or Optuna version)"
-                )
-            study.tell(trial, rec.objective)
+    for rec in replay:
+        if not order.may_ask():  # every earlier record has finished
+            raise RuntimeError(f"replay: trial {rec.number} is not due")  # a bug, not input
+        trial = study.ask(dist)
+        number = order.take()
+        if trial.number != rec.number or rec.number != number or trial.params != rec.params:
+            raise ValueError(
+                f"trials.json: trial {rec.number} was {rec.params}, but this sweep's sampler proposes "
+                f"{trial.params} there (the records come from another seed, space, schedule or Optuna version)"
+            )
+        order.finished(number, lambda trial=trial, value=rec.objective: study.tell(trial, value))
     return study, sampler, storage
 
 
-def _number(study: Any, config: Mapping[str, Any], taken: set[int]) -> int:
-    """The study's number of the trial whose point is ``config`` (the lowest not yet taken)."""
-    for t in study.get_trials(deepcopy=False):
-        if t.number not in taken and t.params == dict(config):
-            return int(t.number)
-    raise RuntimeError(f"no trial of the study has the point {dict(config)}")  # a bug, not input
+def scheduled(searcher: Any, order: TellOrder) -> Any:
+    """``searcher`` (a Tune ``Searcher``) wrapped in :class:`Scheduled`, which proposes in
+    ``order`` (the class is made here, as Ray is an optional extra).
+    """
+    from ray.tune.search import ConcurrencyLimiter, Searcher
+
+    class Scheduled(ConcurrencyLimiter):  # type: ignore[misc]
+        """A Tune ``ConcurrencyLimiter`` of W that proposes and tells in the sweep's order.
+
+        :meth:`suggest` proposes only when ``order`` lets it (else None, and Tune asks again
+        later); each trial's completion reaches the wrapped searcher (which tells Optuna) when
+        it is due, in number order. ``numbers`` maps Tune's trial ids to the study's trial
+        numbers. It is a limiter, not a bare ``Searcher``: Tune keeps W trials pending only for
+        a searcher it finds a ``ConcurrencyLimiter`` in, and one otherwise, which ran the trials
+        one after another.
+        """
+
+        def __init__(self) -> None:
+            super().__init__(searcher, max_concurrent=order.workers)
+            self.order = order
+            self.numbers: dict[str, int] = {}
+
+        def suggest(self, trial_id: str) -> dict | None:
+            if not self.order.may_ask():
+                return None
+            suggestion = self.searcher.suggest(trial_id)
+            if suggestion not in (None, Searcher.FINISHED):
+                self.numbers[trial_id] = self.order.take()
+            return suggestion  # type: ignore[no-any-return]
+
+        def on_trial_complete(self, trial_id: str, result: dict | None = None, error: bool = False) -> None:
+            if trial_id in self.numbers:
+                self.order.finished(
+                    self.numbers[trial_id],
+                    lambda: self.searcher.on_trial_complete(trial_id, result=result, error=error),
+                )
+
+        def get_state(self) -> dict:  # what Tune's experiment checkpoint keeps of the wrapper
+            return {"numbers": dict(self.numbers), "asked": self.order.asked, "told": self.order.told}
+
+        def set_state(self, state: dict) -> None:
+            raise NotImplementedError("a sweep resumes from trials.json, not from Tune's state")
+
+        def restore(self, checkpoint_path: str) -> None:
+            raise NotImplementedError("a sweep resumes from trials.json, not from Tune's state")
+
+    return Scheduled()
 
 
 def run_sweep(
@@ -170,6 +295,7 @@ def run_sweep(
     workers: int,
     seed: int,
     out: Path,
+    schedule: str = "batch",
     starts: Sequence[Mapping[str, Any]] = (),
     replay: Sequence[TrialRecord] = (),
     on_record: Callable[[TrialRecord], None] | None = None,
@@ -184,11 +310,13 @@ def run_sweep(
             any other floats (its metrics), the last report being its result.
         space: where the points come from.
         trials: the sweep's total number of trials, the replayed ones included.
-        workers: trials at once, the batch size W (module docstring).
+        workers: trials at once, W (module docstring).
         seed: the TPE sampler's seed.
         out: the sweep's folder; Ray's experiment goes to ``out/ray/run-K``.
+        schedule: ``batch`` or ``window`` (:data:`SCHEDULES`, module docstring).
         starts: hand-made points (flat, inside the space), the first trials.
-        replay: records of an earlier run of the same sweep (:func:`replayable`).
+        replay: records of an earlier run of the same sweep, consecutive from 0
+            (:func:`replayable`).
         on_record: called with each finished trial's record, in the driver.
         scheduler: a Tune trial scheduler (None: every trial runs to its end).
         resources: what a trial asks Ray for (default one CPU).
@@ -202,20 +330,19 @@ def run_sweep(
     require_ray()
     os.environ.setdefault("TUNE_DISABLE_SIGINT_HANDLER", "1")  # Ctrl-C interrupts, --resume continues
     from ray import tune
-    from ray.tune.search import ConcurrencyLimiter
     from ray.tune.search.optuna import OptunaSearch
 
     records = {r.number: r for r in replay}
     todo = trials - len(records)
     if todo <= 0:
         return [records[n] for n in sorted(records)]
-    study, sampler, storage = make_study(space, seed, starts, replay, workers)
-    search = ConcurrencyLimiter(
+    order = TellOrder(workers, schedule)
+    _, sampler, storage = make_study(space, seed, starts, replay, order)
+    search = scheduled(
         OptunaSearch(
             space=space.distributions(), metric=METRIC, mode="min", sampler=sampler, storage=storage, study_name=STUDY
         ),
-        max_concurrent=workers,
-        batch=True,
+        order,
     )
     failures: list[str] = []
 
@@ -224,7 +351,7 @@ def run_sweep(
 
         def on_trial_complete(self, iteration: int, trials: list[Any], trial: Any, **info: Any) -> None:
             result = trial.last_result or {}
-            number = _number(study, trial.config, set(records))
+            number = search.numbers[trial.trial_id]
             value = float(result.get(METRIC, math.inf))
             rec = TrialRecord(
                 number=number,

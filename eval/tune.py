@@ -4,7 +4,7 @@ with an equal and stated budget for every method.
 Run::
 
     astsmc-tune METHOD [--space FILE] [--suites S1 S2 ...] [--trials N] [--episodes K]
-                [--workers W] [--address ADDRESS] [--seed SEED] [--out DIR]
+                [--workers W] [--schedule {batch,window}] [--address ADDRESS] [--seed SEED] [--out DIR]
                 [--write-gains FILE] [--no-progress]
     astsmc-tune --resume --out DIR [--trials N] [--address ADDRESS]
 
@@ -56,10 +56,13 @@ a suite with a test seed (>= 1 000 000) or a training seed is refused with one l
 Engine and budget
 -----------------
 Trials run on Ray Tune (:mod:`astsmc_eval.sweep`; the ``scale`` extra), on this machine or on
-a cluster by ``--address``/``RAY_ADDRESS`` (:mod:`astsmc_eval.ray_cluster`), one CPU each, in
-batches of ``--workers`` W (default 2): Optuna's ``TPESampler(seed=SEED)`` proposes through
-Tune's ``OptunaSearch`` and hears a batch's results when the whole batch is done, so the same
-command with the same W gives the same trials. A classical study costs **trials x suites x
+a cluster by ``--address``/``RAY_ADDRESS`` (:mod:`astsmc_eval.ray_cluster`), one CPU each,
+``--workers`` W at once (default 2). Optuna's ``TPESampler(seed=SEED)`` proposes through Tune's
+``OptunaSearch``, on the ``--schedule``: ``batch`` (the default, and the shipped studies'):
+batches of W, the sampler hearing a batch's results when the whole batch is done; ``window``:
+trial n is proposed once trial n - W has finished, the sampler having heard trials 0..n-W
+exactly, so no worker waits for a batch's slowest trial. Under either, the same command with
+the same W gives the same trials. A classical study costs **trials x suites x
 episodes evaluations**; methods compared as tuned get the same N (default 64), suites and K.
 The counts, the summed trial time (CPU-seconds) and the wall time are printed and saved.
 
@@ -69,8 +72,8 @@ Outputs (in ``--out``, a new or empty folder; every file written atomically)
   ``objective``, ``rms_deg:SUITE`` [deg] and ``tv_u:SUITE`` [V/s] per suite, ``feasible``,
   ``stopped_early``, ``wall_time_s``; rewritten after every trial;
 * ``trials.json``: the same records with exact floats, which ``--resume`` reads;
-* ``sweep.json``: the sweep's settings (method, space, suites, seed, W, starts, the objective's
-  scale), which ``--resume`` reads;
+* ``sweep.json``: the sweep's settings (method, space, suites, seed, W, schedule, starts, the
+  objective's scale), which ``--resume`` reads (a folder without ``schedule`` ran in batches);
 * ``best.json``: ``{"method", the tuned gains (3 numbers each), "objective", "objective_value",
   "rms_deg", "tv_u", "trial", "trials", "suites", "episodes", "evaluations", "seed",
   "workers", "engine", "space", "cpu_time_s", "wall_time_s", "command", ...}``: a gains file
@@ -97,7 +100,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib.resources import as_file, files
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import Field
 
@@ -118,7 +121,7 @@ from astsmc_eval.io import (
 )
 from astsmc_eval.ray_cluster import check_address, one_thread, ray_session, require_ray
 from astsmc_eval.search_space import Param, SearchSpace, load_space, space_from_data
-from astsmc_eval.sweep import MAX_TRIALS, TrialData, TrialRecord, replayable, run_sweep
+from astsmc_eval.sweep import MAX_TRIALS, SCHEDULES, TrialData, TrialRecord, replayable, run_sweep
 from astsmc_gym import metrics
 from astsmc_gym.datafiles import read_data_file, read_json
 from astsmc_gym.evaluation import rollout
@@ -144,7 +147,8 @@ MAX_WORKERS = 4096  #: --workers: trials at once (a batch)
 MAX_TRIALS_BYTES = 64 << 20  #: trials.json
 DEFAULT_TRIALS = 64  #: the equal budget every method gets by default
 TWINS = [p.stem for p in VALIDATION_TWINS.values()]  #: the default suites: the test suites' validation twins
-DEFAULT_WORKERS = 2  #: the batch size by default (the 2-core reference machine)
+DEFAULT_WORKERS = 2  #: trials at once by default (the 2-core reference machine)
+DEFAULT_SCHEDULE = "batch"  #: --schedule by default (the shipped studies' schedule)
 
 
 # ---------------------------------------------------------------------------- methods
@@ -349,6 +353,7 @@ class SweepData(StrictModel):
     episodes_per_suite: int | None
     trials: Annotated[int, Field(ge=1, le=MAX_TRIALS)]
     workers: Annotated[int, Field(ge=1, le=MAX_WORKERS)]
+    schedule: Literal["batch", "window"] = "batch"  # sweeps before the window schedule ran in batches
     seed: Annotated[int, Field(ge=0, lt=2**32)]
     objective: str
     budget_margin: Annotated[float, Field(gt=0, le=1)]
@@ -464,7 +469,18 @@ def _check_gains_file(path: str) -> Path:
 
 
 #: options a resumed sweep takes from its sweep.json (giving one with --resume is an error)
-_SAVED = ("method", "space", "suites", "objective", "budget_margin", "no_start", "episodes", "seed", "workers")
+_SAVED = (
+    "method",
+    "space",
+    "suites",
+    "objective",
+    "budget_margin",
+    "no_start",
+    "episodes",
+    "seed",
+    "workers",
+    "schedule",
+)
 
 
 def parser(methods: Mapping[str, Method]) -> Parser:
@@ -494,7 +510,14 @@ def parser(methods: Mapping[str, Method]) -> Parser:
     p.add_argument(
         "--workers",
         type=bounded_int(1, MAX_WORKERS),
-        help=f"trials at once, one CPU each (default {DEFAULT_WORKERS}); the trials depend on it (the batch size)",
+        help=f"trials at once, one CPU each (default {DEFAULT_WORKERS}); the trials depend on it",
+    )
+    p.add_argument(
+        "--schedule",
+        choices=SCHEDULES,
+        help=f"when the sampler proposes (default {DEFAULT_SCHEDULE}): 'batch' in batches of W, told a batch when "
+        "it has all finished; 'window' trial n once trial n-W has finished, told trials 0..n-W; both give the "
+        "same trials for the same command",
     )
     p.add_argument(
         "--address",
@@ -510,6 +533,13 @@ def parser(methods: Mapping[str, Method]) -> Parser:
         for option, kwargs in method.options.items():  # default None: _settings tells a given one
             p.add_argument(option, **{**kwargs, "default": None})
     return p
+
+
+def _schedule_text(sweep: SweepData) -> str:
+    """The sweep's schedule in words, for best.json's ``engine``."""
+    if sweep.schedule == "batch":
+        return f"batches of {sweep.workers}"
+    return f"a window of {sweep.workers}"
 
 
 def _fmt(values: Any) -> str:
@@ -566,6 +596,7 @@ def _settings(args: argparse.Namespace, methods: Mapping[str, Method], command: 
         episodes_per_suite=args.episodes,
         trials=trials,
         workers=args.workers or DEFAULT_WORKERS,
+        schedule=args.schedule or DEFAULT_SCHEDULE,
         seed=0 if args.seed is None else args.seed,
         objective=args.objective or "relative",
         budget_margin=0.9 if args.budget_margin is None else args.budget_margin,
@@ -600,7 +631,7 @@ def _main(args: argparse.Namespace, argv: Sequence[str] | None, methods: Mapping
 
     out.mkdir(parents=True, exist_ok=True)
     with lock_folder(out, PROG):
-        replay = replayable(read_records(out), sweep.workers) if args.resume else []
+        replay = replayable(read_records(out)) if args.resume else []
         if args.resume and sweep.trials < len(replay):
             raise ValueError(f"--trials {sweep.trials}: the sweep has already run {len(replay)} trials")
         if args.episodes is not None and any(s.episodes < args.episodes for s in suites):
@@ -637,6 +668,7 @@ def _main(args: argparse.Namespace, argv: Sequence[str] | None, methods: Mapping
                 workers=sweep.workers,
                 seed=sweep.seed,
                 out=out,
+                schedule=sweep.schedule,
                 starts=sweep.starts,
                 replay=replay,
                 on_record=on_record,
@@ -701,7 +733,7 @@ def _finish(
         "evaluations": evaluations,
         "seed": sweep.seed,
         "workers": sweep.workers,
-        "engine": f"ray {ray.__version__} (Tune, OptunaSearch, batches of {sweep.workers}), optuna {optuna.__version__}"
+        "engine": f"ray {ray.__version__} (Tune, OptunaSearch, {_schedule_text(sweep)}), optuna {optuna.__version__}"
         f" TPESampler(seed={sweep.seed})",
         "settings": sweep.settings,
         "space": space.as_data(),

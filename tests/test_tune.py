@@ -274,28 +274,117 @@ def test_the_module_runs_with_help_and_gives_one_line_for_an_unknown_option(tmp_
 
 
 # ---------------------------------------------------------------------------- resume from data
-def test_replayable_keeps_whole_batches_of_consecutive_trials():
+def test_replayable_keeps_the_consecutive_trials_from_0():
     recs = [sweep.TrialRecord(n, {"x": float(n)}, float(n), True) for n in (0, 1, 2, 3, 4, 6, 7)]
-    assert [r.number for r in sweep.replayable(recs, 2)] == [0, 1, 2, 3]
-    assert [r.number for r in sweep.replayable(recs, 1)] == [0, 1, 2, 3, 4]
-    assert [r.number for r in sweep.replayable(recs, 3)] == [0, 1, 2]
-    assert sweep.replayable(recs[1:], 1) == []
+    assert [r.number for r in sweep.replayable(recs)] == [0, 1, 2, 3, 4]
+    assert [r.number for r in sweep.replayable(list(reversed(recs)))] == [0, 1, 2, 3, 4]
+    assert sweep.replayable(recs[1:]) == []
+
+
+# ---------------------------------------------------------------------------- schedules
+def test_the_schedules_hear_whole_batches_or_all_but_the_last_w_minus_1_trials():
+    assert [sweep.heard(n, 2, "batch") for n in range(6)] == [0, 0, 2, 2, 4, 4]
+    assert [sweep.heard(n, 2, "window") for n in range(6)] == [0, 0, 1, 2, 3, 4]
+    assert [sweep.heard(n, 3, "window") for n in range(5)] == [0, 0, 0, 1, 2]
+    one = [sweep.heard(n, 1, "batch") for n in range(5)]
+    assert one == [sweep.heard(n, 1, "window") for n in range(5)] == list(range(5))
+    with pytest.raises(ValueError, match="schedule 'fifo': expected one of batch, window"):
+        sweep.TellOrder(2, "fifo")
+
+
+@pytest.mark.parametrize("schedule", sweep.SCHEDULES)
+def test_the_order_tells_in_number_order_whatever_order_the_trials_finish_in(schedule):
+    """W workers, trials finishing in a random order: every proposal n comes after the tells of
+    trials 0 .. heard(n) - 1 exactly, and at most W trials run at once.
+    """
+    rng = np.random.default_rng(1)
+    workers, trials = 3, 60
+    order = sweep.TellOrder(workers, schedule)
+    told: list[int] = []
+    running: list[int] = []
+    finished_out_of_order = 0
+    while running or order.asked < trials:
+        while order.asked < trials and order.may_ask():
+            assert told == list(range(sweep.heard(order.asked, workers, schedule)))
+            running.append(order.take())
+        assert 0 < len(running) <= workers
+        n = running.pop(int(rng.integers(len(running))))
+        finished_out_of_order += any(m < n for m in running)
+        order.finished(n, lambda n=n: told.append(n))
+    assert order.asked == trials and finished_out_of_order > 10
+    assert told == list(range(len(told))) and len(told) == sweep.heard(trials - 1, workers, schedule)
+
+
+def _serial_points(space, trials: int, workers: int, schedule: str) -> list[dict]:
+    """The sweep's points in this process: one trial after another, told as the schedule lets."""
+    order = sweep.TellOrder(workers, schedule)
+    study, _, _ = sweep.make_study(space, 0, [], [], order)
+    points = []
+    for _ in range(trials):
+        assert order.may_ask()
+        trial = study.ask(space.distributions())
+        order.finished(order.take(), lambda trial=trial: study.tell(trial, trial.params["x"]))
+        points.append(trial.params)
+    return points
+
+
+@pytest.mark.parametrize("schedule", sweep.SCHEDULES)
+def test_a_sweep_gives_its_schedules_trials_and_resumes_to_them_from_any_record(schedule, tmp_path, ray_local):
+    """On Ray, 2 at once, trials ending in either order: the points are the serial loop's for the
+    schedule, bit for bit, past TPE's 10 random trials; a resume from the first 7 records (not a
+    whole batch) gives the same trials. The two schedules' points differ once TPE proposes.
+    """
+
+    def sleepy_trial(config):  # local: Ray ships it by value (the tests are no importable package)
+        from ray import tune as ray_tune
+
+        time.sleep(0.2 + 1.5 * config["x"])  # two side by side end in either order
+        ray_tune.report({"objective": float(config["x"]), "feasible": True, "worker:end": time.time()})
+
+    space = space_from_data(
+        {"method": "m", "params": {"x": {"low": 0.1, "high": 1.0}}}, "m", (Param("x", "1", per_joint=False),)
+    )
+    trials = 14
+    records = sweep.run_sweep(sleepy_trial, space, trials=trials, workers=2, seed=0, out=tmp_path, schedule=schedule)
+    assert [r.number for r in records] == list(range(trials))
+    assert [r.params for r in records] == _serial_points(space, trials, 2, schedule)
+    other = "batch" if schedule == "window" else "window"
+    assert [r.params for r in records][11:] != _serial_points(space, trials, 2, other)[11:]
+    ends = [r.metrics["worker:end"] for r in records]
+    assert any(ends[n + 1] < ends[n] for n in range(trials - 1)), (
+        "precondition: some trial ended before its elder",
+        ends,
+        [r.params for r in records],
+    )
+    again = sweep.run_sweep(
+        sleepy_trial,
+        space,
+        trials=trials,
+        workers=2,
+        seed=0,
+        out=tmp_path / "resumed",
+        schedule=schedule,
+        replay=records[:7],
+    )
+    assert [(r.number, r.params, r.objective) for r in again] == [(r.number, r.params, r.objective) for r in records]
 
 
 def test_a_replay_that_the_sampler_does_not_propose_is_refused():
     pytest.importorskip("optuna")
     m = tune.METHODS["pid-bandwidth"]
     space = tune.method_space(m, None)
-    study, _, _ = sweep.make_study(space, 0, [], [], 1)
+    study, _, _ = sweep.make_study(space, 0, [], [], sweep.TellOrder(1, "batch"))
     first = study.ask(space.distributions()).params  # what seed 0 proposes first
     good = [sweep.TrialRecord(0, first, 1.0, True)]
-    study, _, _ = sweep.make_study(space, 0, [], good, 1)
+    order = sweep.TellOrder(1, "batch")
+    study, _, _ = sweep.make_study(space, 0, [], good, order)
+    assert order.may_ask()  # the replayed trial is told before the next proposal
     assert [t.params for t in study.trials] == [first] and study.trials[0].value == 1.0
     edited = [sweep.TrialRecord(0, {**first, "w_joint1": first["w_joint1"] * 1.001}, 1.0, True)]
     with pytest.raises(ValueError, match=r"trials.json: trial 0 was .* but this sweep's sampler proposes"):
-        sweep.make_study(space, 0, [], edited, 1)
+        sweep.make_study(space, 0, [], edited, sweep.TellOrder(1, "batch"))
     with pytest.raises(ValueError, match="sampler proposes"):
-        sweep.make_study(space, 1, [], good, 1)  # another seed
+        sweep.make_study(space, 1, [], good, sweep.TellOrder(1, "batch"))  # another seed
 
 
 def test_resume_refusals_are_one_line(tmp_path, capsys, no_ray):
@@ -422,18 +511,32 @@ def test_no_feasible_trial_is_one_line_and_status_2_with_the_trials_kept(tmp_pat
     assert not (out / "best.json").exists()
 
 
-def test_resume_replays_the_records_and_extends_the_sweep_to_the_same_trials(tmp_path, capsys, ray_local):
+@pytest.mark.parametrize("schedule", sweep.SCHEDULES)
+def test_resume_replays_the_records_and_extends_the_sweep_to_the_same_trials(schedule, tmp_path, capsys, ray_local):
+    """A sweep of 3 resumed to 6 (for batch, from a sweep.json written before the schedule was
+    saved, which means batch) ends with the trials of one run to 6, under its schedule.
+    """
     suite = suite_file(tmp_path)
     argv = ["pid-bandwidth", "--suites", suite, "--episodes", "2", "--no-progress", "--seed", "5"]
+    argv += ["--schedule", schedule]
     status, _, err = tune_main(capsys, *argv, "--trials", "6", "--out", tmp_path / "whole")
     assert status == 0, err
-    status, _, err = tune_main(capsys, *argv, "--trials", "2", "--out", tmp_path / "part")
+    status, _, err = tune_main(capsys, *argv, "--trials", "3", "--out", tmp_path / "part")
     assert status == 0, err
+    saved = json.loads((tmp_path / "part" / "sweep.json").read_text())
+    assert saved["schedule"] == schedule and saved["workers"] == 2
+    best = json.loads((tmp_path / "part" / "best.json").read_text())
+    assert ("batches of 2" if schedule == "batch" else "a window of 2") in best["engine"]
+    if schedule == "batch":
+        del saved["schedule"]
+        (tmp_path / "part" / "sweep.json").write_text(json.dumps(saved))
     records = json.loads((tmp_path / "part" / "trials.json").read_text())
-    (tmp_path / "part" / "trials.json").write_text(json.dumps([*records, {**records[0], "number": 3}]))  # a stray
+    (tmp_path / "part" / "trials.json").write_text(json.dumps([*records, {**records[0], "number": 4}]))  # a stray
+    status, _, err = tune_main(capsys, "--resume", "--out", tmp_path / "part", "--schedule", "window")
+    assert status == 2 and len(err) == 1 and "--resume takes the sweep's settings from its sweep.json" in err[0]
     status, printed, err = tune_main(capsys, "--resume", "--out", tmp_path / "part", "--trials", "6")
     assert status == 0, err
-    assert "--resume: 2 trial(s) replayed from trials.json; 4 to run" in printed
+    assert "--resume: 3 trial(s) replayed from trials.json; 3 to run" in printed
     whole, part = (json.loads((tmp_path / n / "trials.json").read_text()) for n in ("whole", "part"))
     assert no_wall(part) == no_wall(whole)
     assert sorted(p.name for p in (tmp_path / "part" / "ray").iterdir()) == ["run-0", "run-1"]
@@ -562,23 +665,28 @@ def test_the_shipped_gains_are_the_best_feasible_trial_of_their_listed_study(pat
     assert data["feasible_trials"] == sum(r["feasible"] == "true" for r in rows)
 
 
+#: shipped studies replayed in part, and the trials to run: 4 (the starts and TPE's random ones)
+#: for three, 14 for the cheapest (TPE's own proposals from trial 10 on, by the sweep's schedule)
+REPLAYED = [(p, 4) for p in SHIPPED[:3]] + [(ROOT / "baselines" / "tuned" / "pid-tuned-randomized-test.json", 14)]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("path", SHIPPED[:3], ids=[p.stem for p in SHIPPED[:3]])
-def test_a_small_budget_replays_the_shipped_studys_first_trials(path, tmp_path, capsys):
-    """The shipped study's own command with --trials 4: its trials are the shipped
-    trials.csv's first four (the study is deterministic for its seed and W): the same points
-    and flags, and scores equal to 1e-12 of their value. On one machine they are equal bit for
+@pytest.mark.parametrize(("path", "trials"), REPLAYED, ids=[f"{p.stem}-{n}" for p, n in REPLAYED])
+def test_a_small_budget_replays_the_shipped_studys_first_trials(path, trials, tmp_path, capsys):
+    """The shipped study's own command with --trials N: its trials are the shipped
+    trials.csv's first N (the study is deterministic for its seed, W and schedule): the same
+    points and flags, and scores equal to 1e-12 of their value. On one machine they are equal bit for
     bit; numpy's reductions sum in an order that depends on the CPU's vector width, and on an
     AVX-512 machine two of these scores differed from the shipped ones in their last digit.
     """
     data = json.loads(path.read_text())
     argv = shlex.split(data["command"])[1:]
     keep = [a for i, a in enumerate(argv) if a not in OUT_FLAGS and argv[i - 1] not in OUT_FLAGS]
-    keep[keep.index("--trials") + 1] = "4"
+    keep[keep.index("--trials") + 1] = str(trials)
     status, _, err = tune_main(capsys, *keep, "--out", tmp_path / "again", "--no-progress")
     assert status == 0, err
     with open(path.with_suffix(".trials.csv"), newline="") as f:
-        shipped = list(csv.DictReader(f))[:4]
+        shipped = list(csv.DictReader(f))[:trials]
     assert_same_trials(no_wall(read_trials(tmp_path / "again")), no_wall(shipped))
 
 
