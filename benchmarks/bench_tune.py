@@ -37,7 +37,9 @@ Prints, for each W (the min over ``--repeats`` rounds of each time):
   the same trials here and in the plain processes, the driver's CPU time and that of Ray's own
   processes (GCS, raylet, ...); and, of the sweep's time outside its trials, the schedule's own
   wait (:func:`schedule_wait`: workers idle because the sampler must hear earlier trials first,
-  the batch barrier under ``batch``).
+  the batch barrier under ``batch``) and the wait for the first trial to start (Tune's set-up
+  and the first actors' start, imports included: the earliest of the trials' starts as the
+  driver sees them, each record's arrival less the trial's own time, from the sweep's call).
 
 PASS/FAIL is against overhead(2) < 10 % for the sweep proper; the exit status is 0 either way
 unless ``--check`` is given. The machine is shared: the load average at start and end is printed.
@@ -140,8 +142,10 @@ def ray_sweep(setup: Setup, trials: int, workers: int, schedule: str, tmp: Path)
     """Run the sweep on a fresh local Ray with ``workers`` CPUs; its times and records."""
     out = Path(tempfile.mkdtemp(prefix=f"w{workers}-", dir=tmp))
     records: dict[int, TrialRecord] = {}
+    starts: list[float] = []  # each trial's start as the driver sees it: its record's arrival less its own time
 
     def on_record(rec: TrialRecord) -> None:  # what astsmc-tune does after every trial (its trials.json)
+        starts.append(time.perf_counter() - rec.wall_time_s)
         records[rec.number] = rec
         write_json_atomic(out / "trials.json", [records[n].as_data() for n in sorted(records)])
 
@@ -175,6 +179,7 @@ def ray_sweep(setup: Setup, trials: int, workers: int, schedule: str, tmp: Path)
         "records": done,
         "trial_time": sum(r.wall_time_s for r in done),
         "wait": schedule_wait([r.wall_time_s for r in done], workers, schedule),
+        "first_start": min(starts) - t1,
         "driver_cpu": driver,
         "ray_cpu": cpu["ray"],
     }
@@ -394,7 +399,8 @@ def main() -> int:
                         f", in {w} plain processes {x['plain']:.1f} s; the trials' own time {x['trial_time']:.1f} s "
                         f"in Ray's workers, {x['plain_trial_time']:.1f} s in the plain processes; the sweep "
                         f"outside its trials {x['sweep'] - x['trial_time'] / w:.1f} s, of which the schedule's wait "
-                        f"{x['wait']:.1f} s; the machine alone "
+                        f"{x['wait']:.1f} s and the first trial's start {x['first_start']:.1f} s into the sweep; "
+                        "the machine alone "
                         "(pure-Python loop, "
                         f"{w} at once against one) {x['machine']:+.1%}"
                         if w > 1
@@ -474,6 +480,9 @@ def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
             ]
             kinds["of it, the schedule's wait (idle workers), share of one process / W"] = [
                 x["wait"] / (x["serial"] / w) for x in rs
+            ]
+            kinds["of it, the wait for the first trial to start (Tune's set-up, the actors' start), share"] = [
+                x["first_start"] / (x["serial"] / w) for x in rs
             ]
         for phase in ("serial", "ray", "plain") if w > 1 else ("serial", "ray"):
             kinds[f"the host's steal, share of the busy CPUs' time ({phase})"] = [x[f"steal_{phase}"] for x in rs]

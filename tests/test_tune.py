@@ -564,14 +564,18 @@ def test_a_corrupt_or_hostile_trials_file_is_one_line_and_loses_nothing(tmp_path
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
-def test_a_killed_sweep_resumes_to_the_trials_of_an_uninterrupted_one(sig, tmp_path):
+@pytest.mark.parametrize(
+    ("sig", "schedule"),
+    [(signal.SIGTERM, "batch"), (signal.SIGKILL, "window")],
+    ids=["SIGTERM-batch", "SIGKILL-window"],
+)
+def test_a_killed_sweep_resumes_to_the_trials_of_an_uninterrupted_one(sig, schedule, tmp_path):
     """SIGTERM (status 130, 'interrupted') or SIGKILL mid-sweep, then --resume: the trials
-    equal an uninterrupted run's, bit for bit.
+    equal an uninterrupted run's, bit for bit, under either schedule.
     """
     suite = suite_file(tmp_path)
     argv = ["-m", "astsmc_eval.tune", "pid-bandwidth", "--suites", str(suite), "--episodes", "2", "--seed", "7"]
-    argv += ["--trials", "8"]
+    argv += ["--trials", "8", "--schedule", schedule]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     whole = subprocess.run([sys.executable, *argv, "--out", str(tmp_path / "whole")], capture_output=True, text=True)
     assert whole.returncode == 0, whole.stderr
