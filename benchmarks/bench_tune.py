@@ -293,24 +293,24 @@ def plain(setup: Setup, records: list[TrialRecord], workers: int, schedule: str)
     """
     t0, own = time.perf_counter(), 0.0
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=one_thread) as pool:
-        running: dict[Future[tuple[float, float, float]], TrialRecord] = {}
-        ended: set[int] = set()
-        for rec in records:
-            while len(running) == workers or not ended.issuperset(range(heard(rec.number, workers, schedule))):
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                for f in done:
-                    objective, start, end = f.result()
-                    r = running.pop(f)
-                    assert objective == r.objective, f"trial {r.number}: plain objective != Ray's"
-                    own += end - start
-                    ended.add(r.number)
-            f = pool.submit(_plain_trial, setup.method.name, rec.params, setup.suites, setup.reference)
-            running[f] = rec
-        for f, r in running.items():
+    running: dict[Future[tuple[float, float, float]], TrialRecord] = {}
+    ended: set[int] = set()
+
+    def collect(futures: set[Future[tuple[float, float, float]]]) -> None:
+        nonlocal own
+        for f in futures:
             objective, start, end = f.result()
+            r = running.pop(f)
             assert objective == r.objective, f"trial {r.number}: plain objective != Ray's"
             own += end - start
+            ended.add(r.number)
+
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=one_thread) as pool:
+        for rec in records:
+            while len(running) == workers or not ended.issuperset(range(heard(rec.number, workers, schedule))):
+                collect(wait(running, return_when=FIRST_COMPLETED).done)
+            running[pool.submit(_plain_trial, setup.method.name, rec.params, setup.suites, setup.reference)] = rec
+        collect(set(running))
     return time.perf_counter() - t0, own
 
 
