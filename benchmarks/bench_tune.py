@@ -221,14 +221,13 @@ class Serial:
         t0 = time.perf_counter()
         dist = self.setup.space.distributions()
         for _ in range(trials):
-            assert self.order.may_ask()  # every earlier trial has finished
-            trial = self.study.ask(dist)
+            number, trial = self.order.ask(self.study, dist)
             t = time.perf_counter()
             v = self.setup.space.values(trial.params)
             result = tune.evaluate(lambda s, v=v: self.setup.method.policy(v, s), self.setup.suites)
             value = tune.report(result, self.setup.suites, self.setup.reference, MARGIN)["objective"]
             self.trial_time += time.perf_counter() - t
-            self.order.finished(self.order.take(), lambda trial=trial, value=value: self.study.tell(trial, value))
+            self.order.finished(number, lambda trial=trial, value=value: self.study.tell(trial, value))
             self.done.append((trial.params, value))
         self.walls.append(time.perf_counter() - t0)
 
@@ -340,8 +339,8 @@ def main() -> int:
     p.add_argument(
         "--schedule",
         choices=sweep.SCHEDULES,
-        default=tune.DEFAULT_SCHEDULE,
-        help=f"the sweep's schedule (default {tune.DEFAULT_SCHEDULE}, astsmc-tune's)",
+        default=sweep.DEFAULT_SCHEDULE,
+        help=f"the sweep's schedule (default {sweep.DEFAULT_SCHEDULE}, astsmc-tune's)",
     )
     p.add_argument("--repeats", type=int, default=1, help="rounds; each time is the min over them, and >= 2 pairs them")
     p.add_argument("--workers", type=int, nargs="+", default=[1, 2], choices=[1, 2], help="W to run (default 1 2)")

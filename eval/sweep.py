@@ -55,7 +55,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import Field
 
@@ -64,9 +64,11 @@ from astsmc_eval.search_space import SearchSpace
 from astsmc_gym.schema import StrictModel
 
 __all__ = [
+    "DEFAULT_SCHEDULE",
     "MAX_TRIALS",
     "SCHEDULES",
     "STUDY",
+    "Schedule",
     "TellOrder",
     "TrialData",
     "TrialRecord",
@@ -136,7 +138,9 @@ class TrialRecord:
         return cls(**data.model_dump())
 
 
-SCHEDULES = ("batch", "window")  #: when the sampler proposes and what it has heard (module docstring)
+Schedule = Literal["batch", "window"]  #: when the sampler proposes and what it has heard (module docstring)
+SCHEDULES: tuple[Schedule, ...] = get_args(Schedule)
+DEFAULT_SCHEDULE: Schedule = "batch"  #: the shipped studies' schedule
 
 
 def heard(number: int, workers: int, schedule: str) -> int:
@@ -184,6 +188,18 @@ class TellOrder:
         self.asked += 1
         return self.asked - 1
 
+    def ask(self, study: Any, distributions: dict[str, Any]) -> tuple[int, Any]:
+        """The next trial from an Optuna ``study`` whose earlier trials have all finished, with
+        what is due told first: ``(number, trial)``.
+
+        Raises:
+            RuntimeError: a trial the next one must hear has not finished (a bug, not input).
+        """
+        if not self.may_ask():
+            raise RuntimeError(f"trial {self.asked} is not due: an earlier trial has not finished")
+        trial = study.ask(distributions)
+        return self.take(), trial
+
     def finished(self, number: int, tell: Callable[[], None]) -> None:
         """Trial ``number`` finished; ``tell()`` tells the sampler, when it is due."""
         self._held[number] = tell
@@ -225,10 +241,7 @@ def make_study(
         study.enqueue_trial(dict(start))
     dist = space.distributions()
     for rec in replay:
-        if not order.may_ask():  # every earlier record has finished
-            raise RuntimeError(f"replay: trial {rec.number} is not due")  # a bug, not input
-        trial = study.ask(dist)
-        number = order.take()
+        number, trial = order.ask(study, dist)  # every earlier record has finished
         if trial.number != rec.number or rec.number != number or trial.params != rec.params:
             raise ValueError(
                 f"trials.json: trial {rec.number} was {rec.params}, but this sweep's sampler proposes "
@@ -295,7 +308,7 @@ def run_sweep(
     workers: int,
     seed: int,
     out: Path,
-    schedule: str = "batch",
+    schedule: Schedule = DEFAULT_SCHEDULE,
     starts: Sequence[Mapping[str, Any]] = (),
     replay: Sequence[TrialRecord] = (),
     on_record: Callable[[TrialRecord], None] | None = None,

@@ -100,7 +100,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib.resources import as_file, files
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from pydantic import Field
 
@@ -121,7 +121,16 @@ from astsmc_eval.io import (
 )
 from astsmc_eval.ray_cluster import check_address, one_thread, ray_session, require_ray
 from astsmc_eval.search_space import Param, SearchSpace, load_space, space_from_data
-from astsmc_eval.sweep import MAX_TRIALS, SCHEDULES, TrialData, TrialRecord, replayable, run_sweep
+from astsmc_eval.sweep import (
+    DEFAULT_SCHEDULE,
+    MAX_TRIALS,
+    SCHEDULES,
+    Schedule,
+    TrialData,
+    TrialRecord,
+    replayable,
+    run_sweep,
+)
 from astsmc_gym import metrics
 from astsmc_gym.datafiles import read_data_file, read_json
 from astsmc_gym.evaluation import rollout
@@ -148,7 +157,6 @@ MAX_TRIALS_BYTES = 64 << 20  #: trials.json
 DEFAULT_TRIALS = 64  #: the equal budget every method gets by default
 TWINS = [p.stem for p in VALIDATION_TWINS.values()]  #: the default suites: the test suites' validation twins
 DEFAULT_WORKERS = 2  #: trials at once by default (the 2-core reference machine)
-DEFAULT_SCHEDULE = "batch"  #: --schedule by default (the shipped studies' schedule)
 
 
 # ---------------------------------------------------------------------------- methods
@@ -353,7 +361,7 @@ class SweepData(StrictModel):
     episodes_per_suite: int | None
     trials: Annotated[int, Field(ge=1, le=MAX_TRIALS)]
     workers: Annotated[int, Field(ge=1, le=MAX_WORKERS)]
-    schedule: Literal["batch", "window"] = "batch"  # sweeps before the window schedule ran in batches
+    schedule: Schedule = "batch"  # sweeps before the window schedule ran in batches, whatever the default
     seed: Annotated[int, Field(ge=0, lt=2**32)]
     objective: str
     budget_margin: Annotated[float, Field(gt=0, le=1)]

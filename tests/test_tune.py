@@ -321,9 +321,8 @@ def _serial_points(space, trials: int, workers: int, schedule: str) -> list[dict
     study, _, _ = sweep.make_study(space, 0, [], [], order)
     points = []
     for _ in range(trials):
-        assert order.may_ask()
-        trial = study.ask(space.distributions())
-        order.finished(order.take(), lambda trial=trial: study.tell(trial, trial.params["x"]))
+        number, trial = order.ask(study, space.distributions())
+        order.finished(number, lambda trial=trial: study.tell(trial, trial.params["x"]))
         points.append(trial.params)
     return points
 
