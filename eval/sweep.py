@@ -342,7 +342,12 @@ def run_sweep(
     """
     require_ray()
     os.environ.setdefault("TUNE_DISABLE_SIGINT_HANDLER", "1")  # Ctrl-C interrupts, --resume continues
+    # Tune's default loggers, less TensorBoardX's: it imports torch in the driver, about 2 CPU-s at
+    # the sweep's start on the cores the first trials need (docs/speed.md); the JSON and CSV
+    # loggers below still write each trial's result.json and progress.csv in Ray's folder
+    os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")
     from ray import tune
+    from ray.tune.logger import CSVLoggerCallback, JsonLoggerCallback
     from ray.tune.search.optuna import OptunaSearch
 
     records = {r.number: r for r in replay}
@@ -394,7 +399,7 @@ def run_sweep(
             storage_path=str((out / "ray").resolve()),
             name=f"run-{run}",
             verbose=0,
-            callbacks=[Recorder()],
+            callbacks=[Recorder(), JsonLoggerCallback(), CSVLoggerCallback()],
             failure_config=tune.FailureConfig(fail_fast=True),
         ),
     )

@@ -416,6 +416,11 @@ def test_a_small_sweep_writes_its_outputs_and_its_best_reproduces_in_this_proces
         ".lock",
     }
     assert {p.name for p in out.iterdir()} == names
+    # Ray's folder keeps each trial's JSON and CSV results but no TensorBoardX event files, whose
+    # logger imports torch in the driver at the sweep's start (eval/sweep.py, docs/speed.md)
+    ray_files = [p.name for p in (out / "ray").rglob("*") if p.is_file()]
+    assert ray_files.count("result.json") == ray_files.count("progress.csv") == 4, sorted(ray_files)
+    assert not [f for f in ray_files if f.startswith("events.out.tfevents")], sorted(ray_files)
     rows, records = read_trials(out), json.loads((out / "trials.json").read_text())
     assert [int(r["number"]) for r in rows] == [r["number"] for r in records] == [0, 1, 2, 3]
     best = json.loads((out / "best.json").read_text())
