@@ -140,7 +140,9 @@ class TrialRecord:
 
 Schedule = Literal["batch", "window"]  #: when the sampler proposes and what it has heard (module docstring)
 SCHEDULES: tuple[Schedule, ...] = get_args(Schedule)
-DEFAULT_SCHEDULE: Schedule = "batch"  #: the shipped studies' schedule
+#: astsmc-tune's schedule unless --schedule says otherwise: no worker waits for a batch's slowest
+#: trial (docs/speed.md); the shipped studies name theirs, ``batch`` (:mod:`astsmc_eval.tune_shipped`)
+DEFAULT_SCHEDULE: Schedule = "window"
 
 
 def heard(number: int, workers: int, schedule: str) -> int:

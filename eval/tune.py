@@ -58,10 +58,10 @@ Engine and budget
 Trials run on Ray Tune (:mod:`astsmc_eval.sweep`; the ``scale`` extra), on this machine or on
 a cluster by ``--address``/``RAY_ADDRESS`` (:mod:`astsmc_eval.ray_cluster`), one CPU each,
 ``--workers`` W at once (default 2). Optuna's ``TPESampler(seed=SEED)`` proposes through Tune's
-``OptunaSearch``, on the ``--schedule``: ``batch`` (the default, and the shipped studies'):
-batches of W, the sampler hearing a batch's results when the whole batch is done; ``window``:
-trial n is proposed once trial n - W has finished, the sampler having heard trials 0..n-W
-exactly, so no worker waits for a batch's slowest trial. Under either, the same command with
+``OptunaSearch``, on the ``--schedule``: ``window`` (the default): trial n is proposed once
+trial n - W has finished, the sampler having heard trials 0..n-W exactly, so no worker waits
+for a batch's slowest trial; ``batch`` (the shipped studies'): batches of W, the sampler
+hearing a batch's results when the whole batch is done. Under either, the same command with
 the same W gives the same trials. A classical study costs **trials x suites x
 episodes evaluations**; methods compared as tuned get the same N (default 64), suites and K.
 The counts, the summed trial time (CPU-seconds) and the wall time are printed and saved.

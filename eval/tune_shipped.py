@@ -4,8 +4,10 @@ Each tuned row of the leaderboard (``pid-tuned``, ``dob-tuned``, ``astsmc-tuned`
 set of gains per test suite, tuned on that suite's validation twin alone (a practitioner tunes
 for the deployment at hand), and one set tuned on the four twins at once (for the paper's
 suites, which have no twin, and any other suite). Every study has the same budget: 64 trials
-(``--trials 64 --seed 0``, batches of 2), 100 episodes per suite, the default objective and
-TV(u) margin. This module is the one list of those commands:
+(``--trials 64 --seed 0``), 100 episodes per suite, the default objective and TV(u) margin,
+two trials at once in batches of 2 (``--schedule batch``: the schedule they ran under, the
+default then; ``astsmc-tune``'s default is now ``window``, which gives other trials). This
+module is the one list of those commands:
 
 * ``python -m astsmc_eval.tune_shipped --dry-run`` prints them;
 * ``python -m astsmc_eval.tune_shipped --table [--docs docs/tuning.md]`` prints the Markdown
@@ -29,11 +31,12 @@ from astsmc_eval.cli import Parser
 from astsmc_eval.cli import run as cli_run
 from astsmc_gym.suites import VALIDATION_TWINS
 
-__all__ = ["ROWS", "TRIALS", "commands", "main"]
+__all__ = ["ROWS", "SCHEDULE", "TRIALS", "commands", "main"]
 
 #: each shipped tuned row and the astsmc-tune METHOD that tunes it
 ROWS = {"pid-tuned": "pid-bandwidth", "dob-tuned": "dob", "astsmc-tuned": "astsmc"}
 TRIALS = 64  #: every study's trials (the equal budget)
+SCHEDULE = "batch"  #: every study's --schedule (the one they ran under)
 TABLE_START, TABLE_END = "<!-- tuned:start -->", "<!-- tuned:end -->"  #: the table's markers in docs/tuning.md
 GAINS_DIR = Path("baselines/tuned")  #: where the shipped gains files live, from the repository's root
 #: the keys of a gains file the table shows (astsmc-tune writes them)
@@ -46,7 +49,7 @@ def commands(rows: list[str] | None = None) -> list[tuple[str, list[str]]]:
     for row in rows or list(ROWS):
         targets = [(row, None)] + [(f"{row}-{test}", twin.stem) for test, twin in VALIDATION_TWINS.items()]
         for stem, twin in targets:
-            argv = [ROWS[row], "--trials", str(TRIALS), "--seed", "0"]
+            argv = [ROWS[row], "--trials", str(TRIALS), "--seed", "0", "--schedule", SCHEDULE]
             argv += ["--suites", twin] if twin else []
             argv += ["--out", f"runs/tune/{stem}", "--write-gains", str(GAINS_DIR / f"{stem}.json"), "--no-progress"]
             out.append((stem, argv))

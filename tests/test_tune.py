@@ -661,6 +661,8 @@ def test_the_shipped_gains_are_the_best_feasible_trial_of_their_listed_study(pat
     data = json.loads(path.read_text())
     listed = {stem: argv for stem, argv in tune_shipped.commands()}
     assert shlex.split(data["command"])[1:] == listed[path.stem]  # the study tune_shipped lists
+    # the schedule the command names is the one the study ran under (best.json's engine says it)
+    assert {"batch": "batches of 2", "window": "a window of 2"}[tune_shipped.SCHEDULE] in data["engine"]
     assert data["trials"] == tune_shipped.TRIALS and data["workers"] == 2
     with open(path.with_suffix(".trials.csv"), newline="") as f:
         rows = list(csv.DictReader(f))

@@ -99,4 +99,4 @@ def test_the_documented_sweeps_best_yml_is_its_best_trial_and_a_config_astsmc_tr
     assert params["learning_rate"] == f"lin_{best['learning_rate']!r}" and env["base_kappa"] is None
     for key in ("residual_limit", "rate_penalty", "decision_period", "error_l1_weight"):
         assert env[key] == best[key], key
-    assert best["trials"] == 64 and best["command"] == "astsmc-tune residual --out runs/tune/residual"
+    assert best["trials"] == 64 and best["command"] == "astsmc-tune residual --schedule batch --out runs/tune/residual"

@@ -1,4 +1,4 @@
-# the best trial (10 of 64) of: astsmc-tune residual --out runs/tune/residual
+# the best trial (10 of 64) of: astsmc-tune residual --schedule batch --out runs/tune/residual
 # objective 0.931741 (relative); train it with
 #   astsmc-train --algo sac --config runs/tune/residual/best.yml --seed 0 --out runs/residual-tuned
 env_kwargs:
