@@ -147,6 +147,7 @@ __all__ = [
     "evaluate",
     "load_suites",
     "main",
+    "schedule_text",
     "score",
 ]
 
@@ -543,11 +544,11 @@ def parser(methods: Mapping[str, Method]) -> Parser:
     return p
 
 
-def _schedule_text(sweep: SweepData) -> str:
-    """The sweep's schedule in words, for best.json's ``engine``."""
-    if sweep.schedule == "batch":
-        return f"batches of {sweep.workers}"
-    return f"a window of {sweep.workers}"
+def schedule_text(schedule: Schedule, workers: int) -> str:
+    """A schedule of W workers in words, as best.json's ``engine`` names it."""
+    if schedule == "batch":
+        return f"batches of {workers}"
+    return f"a window of {workers}"
 
 
 def _fmt(values: Any) -> str:
@@ -741,8 +742,8 @@ def _finish(
         "evaluations": evaluations,
         "seed": sweep.seed,
         "workers": sweep.workers,
-        "engine": f"ray {ray.__version__} (Tune, OptunaSearch, {_schedule_text(sweep)}), optuna {optuna.__version__}"
-        f" TPESampler(seed={sweep.seed})",
+        "engine": f"ray {ray.__version__} (Tune, OptunaSearch, {schedule_text(sweep.schedule, sweep.workers)}), "
+        f"optuna {optuna.__version__} TPESampler(seed={sweep.seed})",
         "settings": sweep.settings,
         "space": space.as_data(),
         "cpu_time_s": cpu,

@@ -498,11 +498,11 @@ def test_a_sweep_in_batches_starts_its_workers_once(tmp_path, ray_local):
     space = space_from_data(
         {"method": "m", "params": {"x": {"low": 0.1, "high": 1.0}}}, "m", (Param("x", "1", per_joint=False),)
     )
-    records = sweep.run_sweep(_pid_trial, space, trials=6, workers=2, seed=0, out=tmp_path)
+    records = sweep.run_sweep(_pid_trial, space, trials=6, workers=2, seed=0, out=tmp_path, schedule="batch")
     pids = {r.metrics["worker:pid"] for r in records}
     assert len(pids) == 2, pids
     assert [r.number for r in records] == list(range(6))
-    again = sweep.run_sweep(_pid_trial, space, trials=6, workers=2, seed=0, out=tmp_path / "again")
+    again = sweep.run_sweep(_pid_trial, space, trials=6, workers=2, seed=0, out=tmp_path / "again", schedule="batch")
     assert [r.params for r in again] == [r.params for r in records]
 
 
@@ -662,7 +662,7 @@ def test_the_shipped_gains_are_the_best_feasible_trial_of_their_listed_study(pat
     listed = {stem: argv for stem, argv in tune_shipped.commands()}
     assert shlex.split(data["command"])[1:] == listed[path.stem]  # the study tune_shipped lists
     # the schedule the command names is the one the study ran under (best.json's engine says it)
-    assert {"batch": "batches of 2", "window": "a window of 2"}[tune_shipped.SCHEDULE] in data["engine"]
+    assert tune.schedule_text(tune_shipped.SCHEDULE, 2) in data["engine"]
     assert data["trials"] == tune_shipped.TRIALS and data["workers"] == 2
     with open(path.with_suffix(".trials.csv"), newline="") as f:
         rows = list(csv.DictReader(f))
