@@ -344,9 +344,10 @@ def run_sweep(
     """
     require_ray()
     os.environ.setdefault("TUNE_DISABLE_SIGINT_HANDLER", "1")  # Ctrl-C interrupts, --resume continues
-    # Tune's default loggers, less TensorBoardX's: it imports torch in the driver, about 2 CPU-s at
-    # the sweep's start on the cores the first trials need (docs/speed.md); the JSON and CSV
-    # loggers below still write each trial's result.json and progress.csv in Ray's folder
+    # Tune's default loggers, less TensorBoardX's: it imports torch in the driver, 1.6 CPU-s at the
+    # sweep's start on the cores the first trials need, which then start 1.5 s later
+    # (benchmarks/bench_sweep_start.py, docs/speed.md); the JSON and CSV loggers below still write
+    # each trial's result.json and progress.csv in Ray's folder
     os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")
     from ray import tune
     from ray.tune.logger import CSVLoggerCallback, JsonLoggerCallback
