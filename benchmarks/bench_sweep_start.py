@@ -21,7 +21,8 @@ TensorBoardX event files were written.
 Prints each round and, over the rounds, the paired difference (TensorBoardX on less the
 default) of each time, as its mean with a 95 % Student t interval.
 
-Run: ``python benchmarks/bench_sweep_start.py [--rounds 5] [--trials 4] [--episodes 5]``.
+Run: ``python benchmarks/bench_sweep_start.py [--rounds 5] [--trials 4] [--episodes 5]`` (one round
+gives no interval).
 """
 
 from __future__ import annotations
@@ -101,9 +102,9 @@ def main() -> int:
     p.add_argument("--episodes", type=int, default=5, help="episodes of tracking-validation (default 5)")
     p.add_argument("--child", choices=VARIANTS, help=argparse.SUPPRESS)
     args = p.parse_args()
-    if args.rounds < 2 or args.trials < 1 or args.episodes < 1:
+    if args.rounds < 1 or args.trials < 1 or args.episodes < 1:
         got = f"{args.rounds}, {args.trials}, {args.episodes}"
-        p.error(f"--rounds >= 2, --trials >= 1 and --episodes >= 1 expected, got {got}")
+        p.error(f"--rounds, --trials and --episodes >= 1 expected, got {got}")
     if args.child:
         print(json.dumps(child(args.child, args.trials, args.episodes)), flush=True)
         return 0
@@ -127,10 +128,11 @@ def main() -> int:
                 f"{x['torch_before']}); event files {x['events']}",
                 flush=True,
             )
-    print(f"over {args.rounds} rounds, TensorBoardX's logger on less astsmc-tune's sweep (mean +- 95 %):")
+    print(f"over {args.rounds} round(s), TensorBoardX's logger on less astsmc-tune's sweep (mean +- 95 %):")
     for k, label in (("driver_cpu", "driver CPU"), ("first_start", "first trial's start"), ("sweep", "sweep wall")):
         d = np.asarray(diffs[k])
-        print(f"  {label}: {d.mean():+.2f} s +- {ci95(d):.2f} s")
+        half = f" +- {ci95(d):.2f} s" if d.size > 1 else " (one round: no interval)"
+        print(f"  {label}: {d.mean():+.2f} s{half}")
     return 0
 
 

@@ -24,7 +24,7 @@ def test_the_default_sweep_skips_tensorboardx_and_the_other_variant_does_not():
     pytest.importorskip("ray")
     pytest.importorskip("tensorboardX")
     done = subprocess.run(
-        [sys.executable, str(BENCH), "--rounds", "2", "--trials", "2", "--episodes", "2"],
+        [sys.executable, str(BENCH), "--rounds", "1", "--trials", "2", "--episodes", "2"],
         capture_output=True,
         text=True,
         check=False,
@@ -32,22 +32,18 @@ def test_the_default_sweep_skips_tensorboardx_and_the_other_variant_does_not():
     )
     assert done.returncode == 0, done.stderr[-2000:]
     rows = [m.groups() for m in map(LINE.match, done.stdout.splitlines()) if m]
-    # alternating order: default first in round 1, TensorBoardX first in round 2
-    assert [(r, v) for r, v, *_ in rows] == [
-        ("1", "default"),
-        ("1", "tensorboardx"),
-        ("2", "tensorboardx"),
-        ("2", "default"),
-    ]
+    # one round, the default first (each round starts two local Rays: the slow set's time)
+    assert [(r, v) for r, v, *_ in rows] == [("1", "default"), ("1", "tensorboardx")]
     for _, variant, torch_after, torch_before, events in rows:
         assert torch_before == "False"  # a fresh process each
         expected = "True" if variant == "tensorboardx" else "False"
         assert torch_after == events == expected, (variant, done.stdout)
-    assert "over 2 rounds" in done.stdout and "driver CPU: " in done.stdout
+    assert "over 1 round(s)" in done.stdout and "driver CPU: " in done.stdout
+    assert "(one round: no interval)" in done.stdout
 
 
 def test_bad_options_are_one_line():
     done = subprocess.run(
-        [sys.executable, str(BENCH), "--rounds", "1"], capture_output=True, text=True, check=False, timeout=120
+        [sys.executable, str(BENCH), "--rounds", "0"], capture_output=True, text=True, check=False, timeout=120
     )
-    assert done.returncode == 2 and "--rounds >= 2" in done.stderr and "got 1" in done.stderr
+    assert done.returncode == 2 and ">= 1 expected, got 0, 4, 5" in done.stderr, done.stderr
