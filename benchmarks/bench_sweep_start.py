@@ -58,7 +58,7 @@ def child(variant: str, trials: int, episodes: int) -> dict[str, float | bool]:
     starts: list[float] = []
     out = Path(tempfile.mkdtemp(prefix="bench-sweep-start-"))
     with ray_session(None, 2):
-        trainable = tune.classical_trainable(method, space, suites, reference, 0.9, None)
+        trainable = tune.classical_trainable(method, space, suites, reference, tune.DEFAULT_BUDGET_MARGIN, None)
         torch_before = "torch" in sys.modules
         t0, c0 = time.perf_counter(), time.process_time()
         run_sweep(

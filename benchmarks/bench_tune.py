@@ -83,7 +83,7 @@ from astsmc_gym.suites import VALIDATION_TWINS
 
 GOAL = 0.10  #: overhead of Ray at 2 workers against ideal scaling of one process
 SEED = 0
-MARGIN = 0.9  #: astsmc-tune's default --budget-margin
+MARGIN = tune.DEFAULT_BUDGET_MARGIN  #: astsmc-tune's default --budget-margin
 
 
 class Setup:

@@ -156,6 +156,7 @@ INFEASIBLE = 1e6  #: an infeasible trial's objective: INFEASIBLE + the sum of it
 MAX_WORKERS = 4096  #: --workers: trials at once (a batch)
 MAX_TRIALS_BYTES = 64 << 20  #: trials.json
 DEFAULT_TRIALS = 64  #: the equal budget every method gets by default
+DEFAULT_BUDGET_MARGIN = 0.9  #: --budget-margin by default (module docstring)
 TWINS = [p.stem for p in VALIDATION_TWINS.values()]  #: the default suites: the test suites' validation twins
 DEFAULT_WORKERS = 2  #: trials at once by default (the 2-core reference machine)
 
@@ -511,7 +512,7 @@ def parser(methods: Mapping[str, Method]) -> Parser:
     p.add_argument(
         "--budget-margin",
         type=_fraction,
-        help="feasible: TV(u) at most this fraction of each suite's budget (default 0.9)",
+        help=f"feasible: TV(u) at most this fraction of each suite's budget (default {DEFAULT_BUDGET_MARGIN})",
     )
     p.add_argument("--no-start", action="store_true", default=None, help="do not start from the hand-made designs")
     p.add_argument("--trials", type=bounded_int(1, MAX_TRIALS), help=f"trials (default {DEFAULT_TRIALS})")
@@ -608,7 +609,7 @@ def _settings(args: argparse.Namespace, methods: Mapping[str, Method], command: 
         schedule=args.schedule or DEFAULT_SCHEDULE,
         seed=0 if args.seed is None else args.seed,
         objective=args.objective or "relative",
-        budget_margin=0.9 if args.budget_margin is None else args.budget_margin,
+        budget_margin=DEFAULT_BUDGET_MARGIN if args.budget_margin is None else args.budget_margin,
         reference=None,
         starts=starts[:trials],
         settings=_method_options(args, method, methods),
