@@ -334,19 +334,24 @@ def test_a_sweep_gives_its_schedules_trials_and_resumes_to_them_from_any_record(
     whole batch) gives the same trials. The two schedules' points differ once TPE proposes.
     """
 
-    def sleepy_trial(config):  # local: Ray ships it by value (the tests are no importable package)
-        from ray import tune as ray_tune
-
-        time.sleep(0.2 + 1.5 * config["x"])  # two side by side end in either order
-        ray_tune.report({"objective": float(config["x"]), "feasible": True, "worker:end": time.time()})
-
     space = space_from_data(
         {"method": "m", "params": {"x": {"low": 0.1, "high": 1.0}}}, "m", (Param("x", "1", per_joint=False),)
     )
     trials = 14
+    serial = _serial_points(space, trials, 2, schedule)
+    first_x = serial[0]["x"]
+
+    def sleepy_trial(config):  # local: Ray ships it by value (the tests are no importable package)
+        from ray import tune as ray_tune
+
+        # trial 0 sleeps 4 s longer, so trial 1 (and, in a window, more) ends before it however
+        # slowly the two workers start; the rest end in the order their x gives
+        time.sleep(0.2 + 0.8 * config["x"] + (4.0 if config["x"] == first_x else 0.0))
+        ray_tune.report({"objective": float(config["x"]), "feasible": True, "worker:end": time.time()})
+
     records = sweep.run_sweep(sleepy_trial, space, trials=trials, workers=2, seed=0, out=tmp_path, schedule=schedule)
     assert [r.number for r in records] == list(range(trials))
-    assert [r.params for r in records] == _serial_points(space, trials, 2, schedule)
+    assert [r.params for r in records] == serial
     other = "batch" if schedule == "window" else "window"
     assert [r.params for r in records][11:] != _serial_points(space, trials, 2, other)[11:]
     ends = [r.metrics["worker:end"] for r in records]
