@@ -448,22 +448,29 @@ def main() -> int:
             f"(ideal 2.00; with ray.init {(b1['sweep'] + b1['init']) / (b2['sweep'] + b2['init']):.2f})"
         )
     if args.repeats > 1:
-        verdict = paired_summary(runs)
+        outcome = paired_summary(runs)
     else:
         w = max(runs)
         over = best[w]["sweep"] / (best[w]["serial"] / w) - 1
-        verdict = "PASS" if over < GOAL else "FAIL"
-        print(f"{verdict}: overhead at {w} worker(s) {over:+.1%} (goal < {GOAL:.0%} at 2, the sweep proper)")
+        outcome = "PASS" if over < GOAL else "FAIL"
+        print(f"{outcome}: overhead at {w} worker(s) {over:+.1%} (goal < {GOAL:.0%} at 2, the sweep proper)")
     load1 = os.getloadavg()
     print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
-    return 1 if args.check and verdict != "PASS" else 0
+    return 1 if args.check and outcome != "PASS" else 0
+
+
+def verdict(mean: float, half: float) -> str:
+    """The verdict on an overhead of ``mean`` +- ``half`` (a 95 % interval, fractions) against
+    :data:`GOAL`: PASS when the whole interval lies below it, FAIL above it, else UNDECIDED.
+    """
+    return "PASS" if mean + half < GOAL else "FAIL" if mean - half > GOAL else "UNDECIDED"
 
 
 def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
     """Print each round's own overheads and their mean with a 95 % interval over the rounds;
     returns the verdict on the 2-worker overhead (PASS, FAIL or UNDECIDED; module docstring).
     """
-    verdict, line = "UNDECIDED", ""
+    result, line = "UNDECIDED", ""
     print("paired rounds: each round's own overhead, mean +- 95 % interval over the rounds (median)")
     for w, rs in runs.items():
         kinds = {"against one process / W": [x["sweep"] / (x["serial"] / w) - 1 for x in rs]}
@@ -493,16 +500,13 @@ def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
                 summary, cells = f"{mean:+.1%} +- {half:.1%} ({med:+.1%})", " ".join(f"{v:+.1%}" for v in values)
             print(f"W={w} {name}: {summary}; rounds: {cells}")
             if w == 2 and name.startswith("against one"):
-                if mean + half < GOAL:
-                    verdict = "PASS"
-                elif mean - half > GOAL:
-                    verdict = "FAIL"
+                result = verdict(mean, half)
                 line = (
                     f"overhead at 2 workers {mean:+.1%} +- {half:.1%} over {len(values)} rounds (goal < {GOAL:.0%}, "
                     "the sweep proper; PASS needs the whole interval below it, FAIL above it)"
                 )
     if line:
-        print(f"{verdict}: {line}")
+        print(f"{result}: {line}")
     if 2 in runs:
         probe = [x["machine"] for x in runs[2]]
         low = statistics.fmean(probe) - ci95(probe)

@@ -1,0 +1,179 @@
+"""Where the goal's figure goes at 2 workers: Ray's own cost against the machine's two-core
+scaling, measured in short interleaved blocks so that the machine's drift hits all three alike.
+
+``bench_tune.py`` measures the goal's figure, overhead(2) = wall_ray(2) / (wall_serial / 2) - 1,
+with the Ray sweep, the one-process reference and 2 plain processes minutes apart; on this
+shared machine that mixed phases (the same trials ran 26 % slower in Ray's workers than in the
+plain processes a few minutes later, while one Ray worker beside one plain process at the same
+moment cost +1.7 %; docs/speed.md). This bench runs the three side by side, block after block,
+over the same K points:
+
+* ``ray``: a 2-worker sweep as ``astsmc-tune`` runs it (:func:`bench_tune.ray_sweep`: a fresh
+  local Ray, :func:`astsmc_eval.sweep.run_sweep` with :func:`astsmc_eval.tune.classical_trainable`,
+  ``trials.json`` after every trial), the points given as its starts; its wall is the sweep
+  proper (``ray.init`` and shutdown left out, as the goal's figure leaves them out);
+* ``plain``: the same points in 2 spawned processes without Ray, each trial started as the
+  sweep's schedule starts it (:func:`bench_tune.plain`; process start and imports included);
+* ``serial``: the same points one after another in this process.
+
+The order of the three rotates through all 6 permutations from block to block. Each block gives
+
+    1 + overhead(2) = wall_ray / (wall_serial / 2) = (wall_ray / wall_plain) x (wall_plain / (wall_serial / 2))
+
+that is, Ray's own cost at 2 workers (against 2 plain processes at nearly the same moment)
+times the machine's own cost of running 2 busy processes (no engine). The bench prints each
+factor per block and their means with 95 % Student t intervals over the blocks, the trials' own
+time in Ray's workers against the plain processes, the sweep's time outside its trials (the
+first trial's start, the schedule's wait), and the machine alone (:func:`bench_tune.machine_probe`:
+2 pure-Python loops against one). The verdict on the goal's figure follows ``bench_tune``'s rule
+(PASS when the whole interval lies below 10 %, FAIL above, else UNDECIDED). The objectives of
+all three sides must agree bit for bit (asserted).
+
+Short blocks weigh the sweep's fixed start (fresh actors that import the project, a few
+seconds) more than the goal's 64-trial sweep does: the per-trial figures (own time) and the
+share outside the trials tell that apart.
+
+Run: ``python benchmarks/bench_ray_pair.py [--trials 16] [--blocks 6] [--episodes 100]
+[--method pid-bandwidth] [--schedule window|batch]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import itertools
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from bench_ray_worker import points
+from bench_tune import GOAL, Setup, _plain_trial, machine_probe, plain, ray_sweep, verdict
+from threadpoolctl import threadpool_limits
+
+from astsmc_eval import sweep, tune
+from astsmc_eval.sweep import TrialRecord
+from astsmc_gym.metrics import ci95
+from astsmc_gym.suites import VALIDATION_TWINS
+
+SIDES = ("ray", "plain", "serial")
+ORDERS = list(itertools.permutations(SIDES))  #: block b runs its sides in ORDERS[b % 6]
+
+
+def serial(setup: Setup, pts: list[dict[str, Any]]) -> tuple[float, float, list[float]]:
+    """The points one after another in this process: wall [s], the trials' own time [s] and
+    their objectives.
+    """
+    t0, own, objectives = time.perf_counter(), 0.0, []
+    for p in pts:
+        objective, start, end = _plain_trial(setup.method.name, p, setup.suites, setup.reference)
+        own += end - start
+        objectives.append(objective)
+    return time.perf_counter() - t0, own, objectives
+
+
+def one_block(
+    setup: Setup, pts: list[dict[str, Any]], truth: list[TrialRecord], order: tuple[str, ...], schedule: str, tmp: Path
+) -> dict[str, float]:
+    """One block: the three sides in ``order``; their walls and own times [s], checked against
+    ``truth`` (the warm-up's objectives).
+    """
+    x: dict[str, float] = {}
+    for side in order:
+        if side == "ray":
+            given = copy.copy(setup)
+            given.starts = pts  # the sweep's first trials: the block's points
+            r = ray_sweep(given, len(pts), 2, schedule, tmp)
+            got = [(rec.params, rec.objective) for rec in r["records"]]
+            assert got == [(t.params, t.objective) for t in truth], "Ray's trials differ from the warm-up's"
+            x |= {"ray": r["sweep"], "ray_own": r["trial_time"], "wait": r["wait"], "first_start": r["first_start"]}
+        elif side == "plain":
+            x["plain"], x["plain_own"] = plain(setup, truth, 2, schedule)  # asserts the objectives
+        else:
+            x["serial"], x["serial_own"], objectives = serial(setup, pts)
+            assert objectives == [t.objective for t in truth], "this process's objectives differ from the warm-up's"
+    x["machine"] = machine_probe(2)
+    return x
+
+
+def factors(x: dict[str, float]) -> dict[str, float]:
+    """A block's figures (fractions; module docstring)."""
+    half = x["serial"] / 2
+    return {
+        "the goal's figure: Ray's 2 workers against one process / 2": x["ray"] / half - 1,
+        "  = Ray's own cost: Ray's 2 workers against 2 plain processes": x["ray"] / x["plain"] - 1,
+        "  x the machine's: 2 plain processes against one process / 2": x["plain"] / half - 1,
+        "the trials' own time, Ray's workers against the plain processes": x["ray_own"] / x["plain_own"] - 1,
+        "the trials' own time, the plain processes against one process": x["plain_own"] / x["serial_own"] - 1,
+        "the sweep outside its trials, share of one process / 2": (x["ray"] - x["ray_own"] / 2) / half,
+        "  of it, the first trial's start, share": x["first_start"] / half,
+        "  of it, the schedule's wait, share": x["wait"] / half,
+        "the machine alone: 2 pure-Python loops against one": x["machine"],
+    }
+
+
+def main() -> int:
+    """Run the blocks and print the decomposition."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--method", default="pid-bandwidth", choices=[m for m in tune.METHODS])
+    p.add_argument("--suites", nargs="+", default=[s.stem for s in VALIDATION_TWINS.values()])
+    p.add_argument("--episodes", type=int, default=100, help="episodes per suite (default 100)")
+    p.add_argument("--trials", type=int, default=16, help="points per block (default 16)")
+    p.add_argument("--blocks", type=int, default=6, help="blocks (default 6: each order of the three once)")
+    p.add_argument("--schedule", choices=sweep.SCHEDULES, default=sweep.DEFAULT_SCHEDULE)
+    args = p.parse_args()
+    if args.trials < 2 or args.blocks < 2:
+        p.error(f"--trials and --blocks must be at least 2, got --trials {args.trials} --blocks {args.blocks}")
+    threadpool_limits(1)
+    os.environ["OMP_NUM_THREADS"] = "1"
+    load0 = os.getloadavg()
+    print(f"load average at start {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} ({os.cpu_count()} cores)")
+    setup = Setup(args.method, args.suites, args.episodes)
+    pts = points(setup, args.trials)
+    _, _, objectives = serial(setup, pts)  # warm-up: numba's kernels, and the objectives all sides must give
+    truth = [TrialRecord(n, pt, v, True) for n, (pt, v) in enumerate(zip(pts, objectives, strict=True))]
+    episodes = sum(s.episodes for s in setup.suites)
+    print(
+        f"{args.method}: {args.trials} points a block x {args.blocks} blocks, {episodes} episodes a trial, "
+        f"schedule {args.schedule}"
+    )
+    rows: list[dict[str, float]] = []
+    with tempfile.TemporaryDirectory(prefix="bench-ray-pair-") as tmp:
+        for b in range(args.blocks):
+            order = ORDERS[b % len(ORDERS)]
+            x = one_block(setup, pts, truth, order, args.schedule, Path(tmp))
+            rows.append(factors(x))
+            f = rows[-1]
+            print(
+                f"block {b + 1} ({' '.join(order)}): ray {x['ray']:.2f} s, plain {x['plain']:.2f} s, "
+                f"serial {x['serial']:.2f} s; goal's figure {f[next(iter(f))]:+.1%} = Ray against plain "
+                f"{x['ray'] / x['plain'] - 1:+.1%} x plain against serial / 2 {2 * x['plain'] / x['serial'] - 1:+.1%}; "
+                f"own time {x['ray_own']:.1f} s in Ray's workers, {x['plain_own']:.1f} s plain, "
+                f"{x['serial_own']:.1f} s here; first trial's start {x['first_start']:.1f} s, schedule's wait "
+                f"{x['wait']:.1f} s; machine alone {x['machine']:+.1%}; load {os.getloadavg()[0]:.2f}",
+                flush=True,
+            )
+    print(f"over {args.blocks} blocks: mean +- 95 % interval (median); blocks")
+    for name in rows[0]:
+        values = [r[name] for r in rows]
+        mean, half = statistics.fmean(values), ci95(values)
+        print(
+            f"{name}: {mean:+.1%} +- {half:.1%} ({statistics.median(values):+.1%}); "
+            + " ".join(f"{v:+.1%}" for v in values)
+        )
+    goal = [r[next(iter(r))] for r in rows]
+    mean, half = statistics.fmean(goal), ci95(goal)
+    print(
+        f"{verdict(mean, half)}: the goal's figure in {args.trials}-trial blocks {mean:+.1%} +- {half:.1%} "
+        f"(goal < {GOAL:.0%}; PASS needs the whole interval below it, FAIL above it)"
+    )
+    load1 = os.getloadavg()
+    print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

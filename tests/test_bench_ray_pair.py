@@ -1,0 +1,50 @@
+"""``benchmarks/bench_ray_pair.py``: each block runs the three sides in its own order, the goal's
+figure it prints is the product of Ray's own factor and the machine's, and bad options are one
+line."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "benchmarks" / "bench_ray_pair.py"
+BLOCK = re.compile(
+    r"^block (\d) \((\w+) (\w+) (\w+)\): ray ([\d.]+) s, plain ([\d.]+) s, serial ([\d.]+) s; "
+    r"goal's figure ([+-][\d.]+)% = Ray against plain ([+-][\d.]+)% x plain against serial / 2 ([+-][\d.]+)%;"
+)
+
+
+@pytest.mark.slow
+def test_blocks_rotate_their_order_and_the_goals_figure_is_the_product_of_its_factors():
+    pytest.importorskip("ray")
+    done = subprocess.run(
+        [sys.executable, str(BENCH), "--blocks", "2", "--trials", "2", "--episodes", "2"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = [m.groups() for m in map(BLOCK.match, done.stdout.splitlines()) if m]
+    assert [r[:4] for r in rows] == [("1", "ray", "plain", "serial"), ("2", "ray", "serial", "plain")], done.stdout
+    for *_, ray, plain, serial, goal, own, machine in rows:
+        ray, plain, serial = float(ray), float(plain), float(serial)
+        assert ray > 0 and plain > 0 and serial > 0
+        # the printed walls' figure, to their rounding (0.005 s) and the percentage's (0.05 %)
+        low, high = (ray - 0.005) / ((serial + 0.005) / 2) - 1, (ray + 0.005) / ((serial - 0.005) / 2) - 1
+        assert low - 0.0005 <= float(goal) / 100 <= high + 0.0005, (goal, ray, serial)
+        # (1 + goal) = (1 + Ray's own) (1 + the machine's), to the print's rounding
+        assert 1 + float(goal) / 100 == pytest.approx((1 + float(own) / 100) * (1 + float(machine) / 100), abs=0.01)
+    assert "over 2 blocks" in done.stdout
+    assert re.search(r"^(PASS|FAIL|UNDECIDED): the goal's figure in 2-trial blocks", done.stdout, re.M), done.stdout
+
+
+@pytest.mark.parametrize("argv", [["--blocks", "1"], ["--trials", "0"]])
+def test_bad_options_are_one_line(argv):
+    done = subprocess.run([sys.executable, str(BENCH), *argv], capture_output=True, text=True, check=False, timeout=120)
+    assert done.returncode == 2 and "must be at least 2, got --trials" in done.stderr.splitlines()[-1], done.stderr
