@@ -51,13 +51,12 @@ from pathlib import Path
 from typing import Any
 
 from bench_ray_worker import points
-from bench_tune import GOAL, Setup, _plain_trial, machine_probe, plain, ray_sweep, verdict
+from bench_tune import GOAL, Setup, _plain_trial, add_setup_options, machine_probe, plain, ray_sweep, verdict
 from threadpoolctl import threadpool_limits
 
-from astsmc_eval import sweep, tune
+from astsmc_eval import sweep
 from astsmc_eval.sweep import TrialRecord
 from astsmc_gym.metrics import ci95
-from astsmc_gym.suites import VALIDATION_TWINS
 
 SIDES = ("ray", "plain", "serial")
 ORDERS = list(itertools.permutations(SIDES))  #: block b runs its sides in ORDERS[b % 6]
@@ -118,9 +117,7 @@ def factors(x: dict[str, float]) -> dict[str, float]:
 def main() -> int:
     """Run the blocks and print the decomposition."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--method", default="pid-bandwidth", choices=[m for m in tune.METHODS])
-    p.add_argument("--suites", nargs="+", default=[s.stem for s in VALIDATION_TWINS.values()])
-    p.add_argument("--episodes", type=int, default=100, help="episodes per suite (default 100)")
+    add_setup_options(p)
     p.add_argument("--trials", type=int, default=16, help="points per block (default 16)")
     p.add_argument("--blocks", type=int, default=6, help="blocks (default 6: each order of the three once)")
     p.add_argument("--schedule", choices=sweep.SCHEDULES, default=sweep.DEFAULT_SCHEDULE)

@@ -42,14 +42,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from bench_tune import MARGIN, SEED, Setup, _plain_trial
+from bench_tune import MARGIN, SEED, Setup, _plain_trial, add_setup_options
 from threadpoolctl import threadpool_limits
 
 from astsmc_eval import tune
 from astsmc_eval.ray_cluster import one_thread, ray_session
 from astsmc_eval.sweep import TellOrder, TrialRecord, make_study, run_sweep
 from astsmc_gym.metrics import ci95
-from astsmc_gym.suites import VALIDATION_TWINS
 
 
 def points(setup: Setup, n: int) -> list[dict[str, Any]]:
@@ -129,9 +128,7 @@ def _interval(values: list[float]) -> str:
 def main() -> int:
     """Run the rounds and print the per-trial ratios."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--method", default="pid-bandwidth", choices=[m for m in tune.METHODS])
-    p.add_argument("--suites", nargs="+", default=[s.stem for s in VALIDATION_TWINS.values()])
-    p.add_argument("--episodes", type=int, default=100, help="episodes per suite (default 100)")
+    add_setup_options(p)
     p.add_argument("--trials", type=int, default=16, help="points per round (default 16)")
     p.add_argument("--rounds", type=int, default=3)
     args = p.parse_args()

@@ -86,6 +86,15 @@ SEED = 0
 MARGIN = tune.DEFAULT_BUDGET_MARGIN  #: astsmc-tune's default --budget-margin
 
 
+def add_setup_options(p: argparse.ArgumentParser) -> None:
+    """``--method``, ``--suites`` and ``--episodes``: what a :class:`Setup` is built from (the
+    benches on Ray share them).
+    """
+    p.add_argument("--method", default="pid-bandwidth", choices=[m for m in tune.METHODS])
+    p.add_argument("--suites", nargs="+", default=[s.stem for s in VALIDATION_TWINS.values()])
+    p.add_argument("--episodes", type=int, default=100, help="episodes per suite (default 100)")
+
+
 class Setup:
     """What every sweep of the run shares: the method, its space and starts, the suites and the
     ASTSMC reference of ``--objective relative``.
@@ -332,9 +341,7 @@ def tune_cache_only(off: bool) -> Iterator[None]:
 def main() -> int:
     """Run the rounds and print the speeds, the overheads and the breakdown."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--method", default="pid-bandwidth", choices=[m for m in tune.METHODS])
-    p.add_argument("--suites", nargs="+", default=[s.stem for s in VALIDATION_TWINS.values()])
-    p.add_argument("--episodes", type=int, default=100, help="episodes per suite (default 100)")
+    add_setup_options(p)
     p.add_argument("--trials", type=int, default=16)
     p.add_argument(
         "--schedule",
