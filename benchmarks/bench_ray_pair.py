@@ -1,11 +1,11 @@
 """Where the goal's figure goes at 2 workers: Ray's own cost against the machine's two-core
-scaling, measured in short interleaved blocks so that the machine's drift hits all three alike.
+scaling, measured in short interleaved blocks so that the machine's drift hits all sides alike.
 
 ``bench_tune.py`` measures the goal's figure, overhead(2) = wall_ray(2) / (wall_serial / 2) - 1,
 with the Ray sweep, the one-process reference and 2 plain processes minutes apart; on this
 shared machine that mixed phases (the same trials ran 26 % slower in Ray's workers than in the
 plain processes a few minutes later, while one Ray worker beside one plain process at the same
-moment cost +1.7 %; docs/speed.md). This bench runs the three side by side, block after block,
+moment cost +1.7 %; docs/speed.md). This bench runs them side by side, block after block,
 over the same K points:
 
 * ``ray``: a 2-worker sweep as ``astsmc-tune`` runs it (:func:`bench_tune.ray_sweep`: a fresh
@@ -14,34 +14,39 @@ over the same K points:
   proper (``ray.init`` and shutdown left out, as the goal's figure leaves them out);
 * ``plain``: the same points in 2 spawned processes without Ray, each trial started as the
   sweep's schedule starts it (:func:`bench_tune.plain`; process start and imports included);
-* ``serial``: the same points one after another in this process.
+* ``serial``: the same points one after another in this process;
+* ``idle``: the ``plain`` side again, beside a fresh local Ray with 2 CPUs that runs nothing
+  (started just before, as the sweep's is): what Ray's daemons cost the trials by being there.
 
-The order of the three rotates through all 6 permutations from block to block. Each block gives
+The order of the four rotates from block to block: cyclic shifts, then their reverses (8
+orders), so over 4 blocks each side runs once in each position. Each block gives
 
     1 + overhead(2) = wall_ray / (wall_serial / 2) = (wall_ray / wall_plain) x (wall_plain / (wall_serial / 2))
 
 that is, Ray's own cost at 2 workers (against 2 plain processes at nearly the same moment)
-times the machine's own cost of running 2 busy processes (no engine). The bench prints each
+times the machine's own cost of running 2 busy processes (no engine); and Ray's own cost
+splits again, wall_ray / wall_plain = (wall_ray / wall_idle) x (wall_idle / wall_plain), into
+its workers and Tune (against plain processes beside an idle Ray) and its daemons' presence. The bench prints each
 factor per block and their means with 95 % Student t intervals over the blocks, the trials' own
 time in Ray's workers against the plain processes, the sweep's time outside its trials (the
 first trial's start, the schedule's wait), and the machine alone (:func:`bench_tune.machine_probe`:
 2 pure-Python loops against one). The verdict on the goal's figure follows ``bench_tune``'s rule
 (PASS when the whole interval lies below 10 %, FAIL above, else UNDECIDED). The objectives of
-all three sides must agree bit for bit (asserted).
+all four sides must agree bit for bit (asserted).
 
 Short blocks weigh the sweep's fixed start (fresh actors that import the project, a few
 seconds) more than the goal's 64-trial sweep does: the per-trial figures (own time) and the
 share outside the trials tell that apart.
 
-Run: ``python benchmarks/bench_ray_pair.py [--trials 16] [--blocks 6] [--episodes 100]
-[--method pid-bandwidth] [--schedule window|batch]``.
+Run: ``python benchmarks/bench_ray_pair.py [--trials 16] [--blocks 8] [--episodes 100]
+[--method pid-bandwidth] [--schedule window|batch]``. The run of 2026-12-24 (docs/speed.md) had
+three sides, without ``idle``.
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
-import itertools
 import os
 import statistics
 import sys
@@ -55,11 +60,13 @@ from bench_tune import GOAL, Setup, _plain_trial, add_setup_options, machine_pro
 from threadpoolctl import threadpool_limits
 
 from astsmc_eval import sweep
+from astsmc_eval.ray_cluster import ray_session
 from astsmc_eval.sweep import TrialRecord
 from astsmc_gym.metrics import ci95
 
-SIDES = ("ray", "plain", "serial")
-ORDERS = list(itertools.permutations(SIDES))  #: block b runs its sides in ORDERS[b % 6]
+SIDES = ("ray", "plain", "serial", "idle")
+_SHIFTS = [SIDES[i:] + SIDES[:i] for i in range(len(SIDES))]
+ORDERS = _SHIFTS + [o[::-1] for o in _SHIFTS]  #: block b runs its sides in ORDERS[b % 8]
 
 
 def serial(setup: Setup, pts: list[dict[str, Any]]) -> tuple[float, float, list[float]]:
@@ -77,7 +84,7 @@ def serial(setup: Setup, pts: list[dict[str, Any]]) -> tuple[float, float, list[
 def one_block(
     setup: Setup, pts: list[dict[str, Any]], truth: list[TrialRecord], order: tuple[str, ...], schedule: str, tmp: Path
 ) -> dict[str, float]:
-    """One block: the three sides in ``order``; their walls and own times [s], checked against
+    """One block: the four sides in ``order``; their walls and own times [s], checked against
     ``truth`` (the warm-up's objectives).
     """
     x: dict[str, float] = {}
@@ -91,7 +98,10 @@ def one_block(
             x |= {"ray": r["sweep"], "ray_own": r["trial_time"], "wait": r["wait"], "first_start": r["first_start"]}
         elif side == "plain":
             x["plain"], x["plain_own"] = plain(setup, truth, 2, schedule)  # asserts the objectives
-        else:
+        elif side == "idle":
+            with ray_session(None, 2):
+                x["idle"], x["idle_own"] = plain(setup, truth, 2, schedule)
+        else:  # serial
             x["serial"], x["serial_own"], objectives = serial(setup, pts)
             assert objectives == [t.objective for t in truth], "this process's objectives differ from the warm-up's"
     x["machine"] = machine_probe(2)
@@ -105,6 +115,9 @@ def factors(x: dict[str, float]) -> dict[str, float]:
         "the goal's figure: Ray's 2 workers against one process / 2": x["ray"] / half - 1,
         "  = Ray's own cost: Ray's 2 workers against 2 plain processes": x["ray"] / x["plain"] - 1,
         "  x the machine's: 2 plain processes against one process / 2": x["plain"] / half - 1,
+        "Ray's own cost = its workers and Tune: against 2 plain processes beside an idle Ray": x["ray"] / x["idle"] - 1,
+        "  x its daemons: 2 plain processes beside an idle Ray against without": x["idle"] / x["plain"] - 1,
+        "the trials' own time, plain processes beside an idle Ray against without": x["idle_own"] / x["plain_own"] - 1,
         "the trials' own time, Ray's workers against the plain processes": x["ray_own"] / x["plain_own"] - 1,
         "the trials' own time, the plain processes against one process": x["plain_own"] / x["serial_own"] - 1,
         "the sweep outside its trials, share of one process / 2": (x["ray"] - x["ray_own"] / 2) / half,
@@ -119,7 +132,7 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_setup_options(p)
     p.add_argument("--trials", type=int, default=16, help="points per block (default 16)")
-    p.add_argument("--blocks", type=int, default=6, help="blocks (default 6: each order of the three once)")
+    p.add_argument("--blocks", type=int, default=8, help="blocks (default 8: each order of the four once)")
     p.add_argument("--schedule", choices=sweep.SCHEDULES, default=sweep.DEFAULT_SCHEDULE)
     args = p.parse_args()
     if args.trials < 2 or args.blocks < 2:
@@ -146,9 +159,13 @@ def main() -> int:
             f = rows[-1]
             print(
                 f"block {b + 1} ({' '.join(order)}): ray {x['ray']:.2f} s, plain {x['plain']:.2f} s, "
-                f"serial {x['serial']:.2f} s; goal's figure {f[next(iter(f))]:+.1%} = Ray against plain "
+                f"serial {x['serial']:.2f} s, idle {x['idle']:.2f} s; "
+                f"goal's figure {f[next(iter(f))]:+.1%} = Ray against plain "
                 f"{x['ray'] / x['plain'] - 1:+.1%} x plain against serial / 2 {2 * x['plain'] / x['serial'] - 1:+.1%}; "
+                f"Ray against idle {x['ray'] / x['idle'] - 1:+.1%}, "
+                f"idle against plain {x['idle'] / x['plain'] - 1:+.1%}; "
                 f"own time {x['ray_own']:.1f} s in Ray's workers, {x['plain_own']:.1f} s plain, "
+                f"{x['idle_own']:.1f} s beside the idle Ray, "
                 f"{x['serial_own']:.1f} s here; first trial's start {x['first_start']:.1f} s, schedule's wait "
                 f"{x['wait']:.1f} s; machine alone {x['machine']:+.1%}; load {os.getloadavg()[0]:.2f}",
                 flush=True,

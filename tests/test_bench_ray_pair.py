@@ -1,4 +1,4 @@
-"""``benchmarks/bench_ray_pair.py``: each block runs the three sides in its own order, the goal's
+"""``benchmarks/bench_ray_pair.py``: each block runs the four sides in its own order, the goal's
 figure it prints is the product of Ray's own factor and the machine's, and bad options are one
 line."""
 
@@ -14,7 +14,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "benchmarks" / "bench_ray_pair.py"
 BLOCK = re.compile(
-    r"^block (\d) \((\w+) (\w+) (\w+)\): ray ([\d.]+) s, plain ([\d.]+) s, serial ([\d.]+) s; "
+    r"^block (\d) \((\w+) (\w+) (\w+) (\w+)\): ray ([\d.]+) s, plain ([\d.]+) s, serial ([\d.]+) s, "
+    r"idle [\d.]+ s; "
     r"goal's figure ([+-][\d.]+)% = Ray against plain ([+-][\d.]+)% x plain against serial / 2 ([+-][\d.]+)%;"
 )
 
@@ -31,7 +32,8 @@ def test_blocks_rotate_their_order_and_the_goals_figure_is_the_product_of_its_fa
     )
     assert done.returncode == 0, done.stderr[-2000:]
     rows = [m.groups() for m in map(BLOCK.match, done.stdout.splitlines()) if m]
-    assert [r[:4] for r in rows] == [("1", "ray", "plain", "serial"), ("2", "ray", "serial", "plain")], done.stdout
+    # the first two of 8 orders: cyclic shifts of (ray, plain, serial, idle)
+    assert [r[:5] for r in rows] == [("1", "ray", "plain", "serial", "idle"), ("2", "plain", "serial", "idle", "ray")]
     for *_, ray, plain, serial, goal, own, machine in rows:
         ray, plain, serial = float(ray), float(plain), float(serial)
         assert ray > 0 and plain > 0 and serial > 0
