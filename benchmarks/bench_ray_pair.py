@@ -56,8 +56,7 @@ from pathlib import Path
 from typing import Any
 
 from bench_ray_worker import points
-from bench_tune import GOAL, Setup, _plain_trial, add_setup_options, machine_probe, plain, ray_sweep, verdict
-from threadpoolctl import threadpool_limits
+from bench_tune import GOAL, Setup, _plain_trial, add_setup_options, begin, machine_probe, plain, ray_sweep, verdict
 
 from astsmc_eval import sweep
 from astsmc_eval.ray_cluster import ray_session
@@ -137,10 +136,7 @@ def main() -> int:
     args = p.parse_args()
     if args.trials < 2 or args.blocks < 2:
         p.error(f"--trials and --blocks must be at least 2, got --trials {args.trials} --blocks {args.blocks}")
-    threadpool_limits(1)
-    os.environ["OMP_NUM_THREADS"] = "1"
-    load0 = os.getloadavg()
-    print(f"load average at start {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} ({os.cpu_count()} cores)")
+    begin()
     setup = Setup(args.method, args.suites, args.episodes)
     pts = points(setup, args.trials)
     _, _, objectives = serial(setup, pts)  # warm-up: numba's kernels, and the objectives all sides must give

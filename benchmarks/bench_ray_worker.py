@@ -42,8 +42,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from bench_tune import MARGIN, SEED, Setup, _plain_trial, add_setup_options
-from threadpoolctl import threadpool_limits
+from bench_tune import MARGIN, SEED, Setup, _plain_trial, add_setup_options, begin
 
 from astsmc_eval import tune
 from astsmc_eval.ray_cluster import one_thread, ray_session
@@ -134,10 +133,7 @@ def main() -> int:
     args = p.parse_args()
     if args.trials < 3:
         p.error(f"--trials must be at least 3 (the first is left out), got {args.trials}")
-    threadpool_limits(1)
-    os.environ["OMP_NUM_THREADS"] = "1"
-    load0 = os.getloadavg()
-    print(f"load average at start {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} ({os.cpu_count()} cores)")
+    begin()
     setup = Setup(args.method, args.suites, args.episodes)
     pts = points(setup, args.trials)
     pooled: list[float] = []

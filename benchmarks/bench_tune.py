@@ -86,6 +86,17 @@ SEED = 0
 MARGIN = tune.DEFAULT_BUDGET_MARGIN  #: astsmc-tune's default --budget-margin
 
 
+def begin() -> None:
+    """What every bench on Ray does first: one BLAS and OpenMP thread in this process (its
+    trials run here or in processes it spawns), and the load average printed (the machine is
+    shared).
+    """
+    threadpool_limits(1)
+    os.environ["OMP_NUM_THREADS"] = "1"
+    load0 = os.getloadavg()
+    print(f"load average at start {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} ({os.cpu_count()} cores)")
+
+
 def add_setup_options(p: argparse.ArgumentParser) -> None:
     """``--method``, ``--suites`` and ``--episodes``: what a :class:`Setup` is built from (the
     benches on Ray share them).
@@ -358,10 +369,7 @@ def main() -> int:
         help="run the sweeps on Tune's own actor cache, without astsmc_eval.sweep.keep_actors (for comparison)",
     )
     args = p.parse_args()
-    threadpool_limits(1)
-    os.environ["OMP_NUM_THREADS"] = "1"
-    load0 = os.getloadavg()
-    print(f"load average at start {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} ({os.cpu_count()} cores)")
+    begin()
     t = time.perf_counter()
     setup = Setup(args.method, args.suites, args.episodes)
     episodes = sum(s.episodes for s in setup.suites)
