@@ -46,7 +46,6 @@ three sides, without ``idle``.
 from __future__ import annotations
 
 import argparse
-import copy
 import os
 import statistics
 import sys
@@ -56,7 +55,18 @@ from pathlib import Path
 from typing import Any
 
 from bench_ray_worker import points
-from bench_tune import GOAL, Setup, _plain_trial, add_setup_options, begin, machine_probe, plain, ray_sweep, verdict
+from bench_tune import (
+    GOAL,
+    Setup,
+    _plain_trial,
+    add_setup_options,
+    begin,
+    end,
+    machine_probe,
+    plain,
+    ray_sweep,
+    verdict,
+)
 
 from astsmc_eval import sweep
 from astsmc_eval.ray_cluster import ray_session
@@ -89,9 +99,7 @@ def one_block(
     x: dict[str, float] = {}
     for side in order:
         if side == "ray":
-            given = copy.copy(setup)
-            given.starts = pts  # the sweep's first trials: the block's points
-            r = ray_sweep(given, len(pts), 2, schedule, tmp)
+            r = ray_sweep(setup, len(pts), 2, schedule, tmp, points=pts)  # the sweep's trials: the block's points
             got = [(rec.params, rec.objective) for rec in r["records"]]
             assert got == [(t.params, t.objective) for t in truth], "Ray's trials differ from the warm-up's"
             x |= {"ray": r["sweep"], "ray_own": r["trial_time"], "wait": r["wait"], "first_start": r["first_start"]}
@@ -107,22 +115,38 @@ def one_block(
     return x
 
 
+LABELS = {  #: each figure of :func:`factors`, as the summary names it
+    "goal": "the goal's figure: Ray's 2 workers against one process / 2",
+    "ray_plain": "  = Ray's own cost: Ray's 2 workers against 2 plain processes",
+    "plain_serial": "  x the machine's: 2 plain processes against one process / 2",
+    "ray_idle": "Ray's own cost = its workers and Tune: against 2 plain processes beside an idle Ray",
+    "idle_plain": "  x its daemons: 2 plain processes beside an idle Ray against without",
+    "own_idle_plain": "the trials' own time, plain processes beside an idle Ray against without",
+    "own_ray_plain": "the trials' own time, Ray's workers against the plain processes",
+    "own_plain_serial": "the trials' own time, the plain processes against one process",
+    "outside": "the sweep outside its trials, share of one process / 2",
+    "first_start": "  of it, the first trial's start, share",
+    "wait": "  of it, the schedule's wait, share",
+    "machine": "the machine alone: 2 pure-Python loops against one",
+}
+
+
 def factors(x: dict[str, float]) -> dict[str, float]:
-    """A block's figures (fractions; module docstring)."""
+    """A block's figures (fractions; module docstring), keyed as :data:`LABELS`."""
     half = x["serial"] / 2
     return {
-        "the goal's figure: Ray's 2 workers against one process / 2": x["ray"] / half - 1,
-        "  = Ray's own cost: Ray's 2 workers against 2 plain processes": x["ray"] / x["plain"] - 1,
-        "  x the machine's: 2 plain processes against one process / 2": x["plain"] / half - 1,
-        "Ray's own cost = its workers and Tune: against 2 plain processes beside an idle Ray": x["ray"] / x["idle"] - 1,
-        "  x its daemons: 2 plain processes beside an idle Ray against without": x["idle"] / x["plain"] - 1,
-        "the trials' own time, plain processes beside an idle Ray against without": x["idle_own"] / x["plain_own"] - 1,
-        "the trials' own time, Ray's workers against the plain processes": x["ray_own"] / x["plain_own"] - 1,
-        "the trials' own time, the plain processes against one process": x["plain_own"] / x["serial_own"] - 1,
-        "the sweep outside its trials, share of one process / 2": (x["ray"] - x["ray_own"] / 2) / half,
-        "  of it, the first trial's start, share": x["first_start"] / half,
-        "  of it, the schedule's wait, share": x["wait"] / half,
-        "the machine alone: 2 pure-Python loops against one": x["machine"],
+        "goal": x["ray"] / half - 1,
+        "ray_plain": x["ray"] / x["plain"] - 1,
+        "plain_serial": x["plain"] / half - 1,
+        "ray_idle": x["ray"] / x["idle"] - 1,
+        "idle_plain": x["idle"] / x["plain"] - 1,
+        "own_idle_plain": x["idle_own"] / x["plain_own"] - 1,
+        "own_ray_plain": x["ray_own"] / x["plain_own"] - 1,
+        "own_plain_serial": x["plain_own"] / x["serial_own"] - 1,
+        "outside": (x["ray"] - x["ray_own"] / 2) / half,
+        "first_start": x["first_start"] / half,
+        "wait": x["wait"] / half,
+        "machine": x["machine"],
     }
 
 
@@ -156,32 +180,30 @@ def main() -> int:
             print(
                 f"block {b + 1} ({' '.join(order)}): ray {x['ray']:.2f} s, plain {x['plain']:.2f} s, "
                 f"serial {x['serial']:.2f} s, idle {x['idle']:.2f} s; "
-                f"goal's figure {f[next(iter(f))]:+.1%} = Ray against plain "
-                f"{x['ray'] / x['plain'] - 1:+.1%} x plain against serial / 2 {2 * x['plain'] / x['serial'] - 1:+.1%}; "
-                f"Ray against idle {x['ray'] / x['idle'] - 1:+.1%}, "
-                f"idle against plain {x['idle'] / x['plain'] - 1:+.1%}; "
+                f"goal's figure {f['goal']:+.1%} = Ray against plain {f['ray_plain']:+.1%} "
+                f"x plain against serial / 2 {f['plain_serial']:+.1%}; "
+                f"Ray against idle {f['ray_idle']:+.1%}, idle against plain {f['idle_plain']:+.1%}; "
                 f"own time {x['ray_own']:.1f} s in Ray's workers, {x['plain_own']:.1f} s plain, "
                 f"{x['idle_own']:.1f} s beside the idle Ray, "
                 f"{x['serial_own']:.1f} s here; first trial's start {x['first_start']:.1f} s, schedule's wait "
-                f"{x['wait']:.1f} s; machine alone {x['machine']:+.1%}; load {os.getloadavg()[0]:.2f}",
+                f"{x['wait']:.1f} s; machine alone {f['machine']:+.1%}; load {os.getloadavg()[0]:.2f}",
                 flush=True,
             )
     print(f"over {args.blocks} blocks: mean +- 95 % interval (median); blocks")
-    for name in rows[0]:
-        values = [r[name] for r in rows]
+    for key, name in LABELS.items():
+        values = [r[key] for r in rows]
         mean, half = statistics.fmean(values), ci95(values)
         print(
             f"{name}: {mean:+.1%} +- {half:.1%} ({statistics.median(values):+.1%}); "
             + " ".join(f"{v:+.1%}" for v in values)
         )
-    goal = [r[next(iter(r))] for r in rows]
+    goal = [r["goal"] for r in rows]
     mean, half = statistics.fmean(goal), ci95(goal)
     print(
         f"{verdict(mean, half)}: the goal's figure in {args.trials}-trial blocks {mean:+.1%} +- {half:.1%} "
         f"(goal < {GOAL:.0%}; PASS needs the whole interval below it, FAIL above it)"
     )
-    load1 = os.getloadavg()
-    print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    end()
     return 0
 
 

@@ -42,7 +42,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from bench_tune import MARGIN, SEED, Setup, _plain_trial, add_setup_options, begin
+from bench_tune import MARGIN, SEED, Setup, _plain_trial, add_setup_options, begin, end
 
 from astsmc_eval import tune
 from astsmc_eval.ray_cluster import one_thread, ray_session
@@ -149,8 +149,7 @@ def main() -> int:
                 flush=True,
             )
     print(f"pooled over {args.rounds} round(s): Ray's worker against the plain process {_interval(pooled)}")
-    load1 = os.getloadavg()
-    print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    end()
     return 0
 
 

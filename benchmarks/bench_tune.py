@@ -97,6 +97,12 @@ def begin() -> None:
     print(f"load average at start {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} ({os.cpu_count()} cores)")
 
 
+def end() -> None:
+    """The load average at the end of a bench's run (:func:`begin` prints it at the start)."""
+    load1 = os.getloadavg()
+    print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+
+
 def add_setup_options(p: argparse.ArgumentParser) -> None:
     """``--method``, ``--suites`` and ``--episodes``: what a :class:`Setup` is built from (the
     benches on Ray share them).
@@ -158,8 +164,12 @@ def _tree() -> dict[int, tuple[str, float]]:
     return out
 
 
-def ray_sweep(setup: Setup, trials: int, workers: int, schedule: str, tmp: Path) -> dict[str, Any]:
-    """Run the sweep on a fresh local Ray with ``workers`` CPUs; its times and records."""
+def ray_sweep(
+    setup: Setup, trials: int, workers: int, schedule: str, tmp: Path, points: list[dict[str, Any]] | None = None
+) -> dict[str, Any]:
+    """Run the sweep on a fresh local Ray with ``workers`` CPUs; its times and records. Its first
+    trials are ``points`` (default: the method's hand-made designs, ``setup.starts``).
+    """
     out = Path(tempfile.mkdtemp(prefix=f"w{workers}-", dir=tmp))
     records: dict[int, TrialRecord] = {}
     starts: list[float] = []  # each trial's start as the driver sees it: its record's arrival less its own time
@@ -182,7 +192,7 @@ def ray_sweep(setup: Setup, trials: int, workers: int, schedule: str, tmp: Path)
             seed=SEED,
             out=out,
             schedule=schedule,
-            starts=setup.starts[:trials],
+            starts=(setup.starts if points is None else points)[:trials],
             on_record=on_record,
         )
         t2 = time.perf_counter()
@@ -469,8 +479,7 @@ def main() -> int:
         over = best[w]["sweep"] / (best[w]["serial"] / w) - 1
         outcome = "PASS" if over < GOAL else "FAIL"
         print(f"{outcome}: overhead at {w} worker(s) {over:+.1%} (goal < {GOAL:.0%} at 2, the sweep proper)")
-    load1 = os.getloadavg()
-    print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    end()
     return 1 if args.check and outcome != "PASS" else 0
 
 
