@@ -34,6 +34,11 @@ first trial's start, the schedule's wait), and the machine alone (:func:`bench_t
 (PASS when the whole interval lies below 10 %, FAIL above, else UNDECIDED). The objectives of
 all four sides must agree bit for bit (asserted).
 
+Ctrl-C or SIGTERM (``kill``) stops the run: it prints the summary over the blocks it has
+finished (at least 2) and exits with 130 or 143. Ray's own handler is in place while a side
+runs on Ray (``ray.init`` sets it, and a shutdown leaves the default one), so the bench sets
+its own again for every side.
+
 Short blocks weigh the sweep's fixed start (fresh actors that import the project, a few
 seconds) more than the goal's 64-trial sweep does: the per-trial figures (own time) and the
 share outside the trials tell that apart.
@@ -47,6 +52,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import statistics
 import sys
 import tempfile
@@ -69,6 +75,7 @@ from bench_tune import (
 )
 
 from astsmc_eval import sweep
+from astsmc_eval.io import sigterm_raises
 from astsmc_eval.ray_cluster import ray_session
 from astsmc_eval.sweep import TrialRecord
 from astsmc_gym.metrics import ci95
@@ -98,20 +105,23 @@ def one_block(
     """
     x: dict[str, float] = {}
     for side in order:
-        if side == "ray":
-            r = ray_sweep(setup, len(pts), 2, schedule, tmp, points=pts)  # the sweep's trials: the block's points
-            got = [(rec.params, rec.objective) for rec in r["records"]]
-            assert got == [(t.params, t.objective) for t in truth], "Ray's trials differ from the warm-up's"
-            x |= {"ray": r["sweep"], "ray_own": r["trial_time"], "wait": r["wait"], "first_start": r["first_start"]}
-        elif side == "plain":
-            x["plain"], x["plain_own"] = plain(setup, truth, 2, schedule)  # asserts the objectives
-        elif side == "idle":
-            with ray_session(None, 2):
-                x["idle"], x["idle_own"] = plain(setup, truth, 2, schedule)
-        else:  # serial
-            x["serial"], x["serial_own"], objectives = serial(setup, pts)
-            assert objectives == [t.objective for t in truth], "this process's objectives differ from the warm-up's"
-    x["machine"] = machine_probe(2)
+        # ray.init sets its own SIGTERM handler and a shutdown leaves the default one: set ours again
+        with sigterm_raises():
+            if side == "ray":
+                r = ray_sweep(setup, len(pts), 2, schedule, tmp, points=pts)  # the sweep's trials: the block's points
+                got = [(rec.params, rec.objective) for rec in r["records"]]
+                assert got == [(t.params, t.objective) for t in truth], "Ray's trials differ from the warm-up's"
+                x |= {"ray": r["sweep"], "ray_own": r["trial_time"], "wait": r["wait"], "first_start": r["first_start"]}
+            elif side == "plain":
+                x["plain"], x["plain_own"] = plain(setup, truth, 2, schedule)  # asserts the objectives
+            elif side == "idle":
+                with ray_session(None, 2):
+                    x["idle"], x["idle_own"] = plain(setup, truth, 2, schedule)
+            else:  # serial
+                x["serial"], x["serial_own"], objectives = serial(setup, pts)
+                assert objectives == [t.objective for t in truth], "this process's objectives differ from the warm-up's"
+    with sigterm_raises():
+        x["machine"] = machine_probe(2)
     return x
 
 
@@ -171,25 +181,46 @@ def main() -> int:
         f"schedule {args.schedule}"
     )
     rows: list[dict[str, float]] = []
-    with tempfile.TemporaryDirectory(prefix="bench-ray-pair-") as tmp:
-        for b in range(args.blocks):
-            order = ORDERS[b % len(ORDERS)]
-            x = one_block(setup, pts, truth, order, args.schedule, Path(tmp))
-            rows.append(factors(x))
-            f = rows[-1]
-            print(
-                f"block {b + 1} ({' '.join(order)}): ray {x['ray']:.2f} s, plain {x['plain']:.2f} s, "
-                f"serial {x['serial']:.2f} s, idle {x['idle']:.2f} s; "
-                f"goal's figure {f['goal']:+.1%} = Ray against plain {f['ray_plain']:+.1%} "
-                f"x plain against serial / 2 {f['plain_serial']:+.1%}; "
-                f"Ray against idle {f['ray_idle']:+.1%}, idle against plain {f['idle_plain']:+.1%}; "
-                f"own time {x['ray_own']:.1f} s in Ray's workers, {x['plain_own']:.1f} s plain, "
-                f"{x['idle_own']:.1f} s beside the idle Ray, "
-                f"{x['serial_own']:.1f} s here; first trial's start {x['first_start']:.1f} s, schedule's wait "
-                f"{x['wait']:.1f} s; machine alone {f['machine']:+.1%}; load {os.getloadavg()[0]:.2f}",
-                flush=True,
-            )
-    print(f"over {args.blocks} blocks: mean +- 95 % interval (median); blocks")
+    stopped = ""
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench-ray-pair-") as tmp:
+            for b in range(args.blocks):
+                order = ORDERS[b % len(ORDERS)]
+                x = one_block(setup, pts, truth, order, args.schedule, Path(tmp))
+                rows.append(factors(x))
+                print(block_line(b, order, x, rows[-1]), flush=True)
+    except (KeyboardInterrupt, SystemExit) as e:  # Ctrl-C or SIGTERM: the finished blocks still count
+        if isinstance(e, SystemExit) and e.code != signal.SIGTERM:
+            raise
+        # SIGTERM raises Terminated outside Ray, and SystemExit(15) from Ray's own handler inside a session
+        stopped = f"stopped ({'interrupted' if type(e) is KeyboardInterrupt else 'SIGTERM'}) in block {len(rows) + 1}"
+        print(f"{stopped} of {args.blocks}; the summary is over the {len(rows)} finished block(s)", flush=True)
+    if len(rows) >= 2:
+        summary(rows, args.trials)
+    end()
+    return (143 if "SIGTERM" in stopped else 130) if stopped else 0
+
+
+def block_line(b: int, order: tuple[str, ...], x: dict[str, float], f: dict[str, float]) -> str:
+    """Block ``b``'s printed line (0-based ``b``): its walls [s], its figures ``f`` (:func:`factors`)."""
+    return (
+        f"block {b + 1} ({' '.join(order)}): ray {x['ray']:.2f} s, plain {x['plain']:.2f} s, "
+        f"serial {x['serial']:.2f} s, idle {x['idle']:.2f} s; "
+        f"goal's figure {f['goal']:+.1%} = Ray against plain {f['ray_plain']:+.1%} "
+        f"x plain against serial / 2 {f['plain_serial']:+.1%}; "
+        f"Ray against idle {f['ray_idle']:+.1%}, idle against plain {f['idle_plain']:+.1%}; "
+        f"own time {x['ray_own']:.1f} s in Ray's workers, {x['plain_own']:.1f} s plain, "
+        f"{x['idle_own']:.1f} s beside the idle Ray, "
+        f"{x['serial_own']:.1f} s here; first trial's start {x['first_start']:.1f} s, schedule's wait "
+        f"{x['wait']:.1f} s; machine alone {f['machine']:+.1%}; load {os.getloadavg()[0]:.2f}"
+    )
+
+
+def summary(rows: list[dict[str, float]], trials: int) -> None:
+    """Print each figure's mean with its 95 % interval over the blocks ``rows`` (at least 2), and
+    the verdict on the goal's figure.
+    """
+    print(f"over {len(rows)} blocks: mean +- 95 % interval (median); blocks")
     for key, name in LABELS.items():
         values = [r[key] for r in rows]
         mean, half = statistics.fmean(values), ci95(values)
@@ -200,11 +231,9 @@ def main() -> int:
     goal = [r["goal"] for r in rows]
     mean, half = statistics.fmean(goal), ci95(goal)
     print(
-        f"{verdict(mean, half)}: the goal's figure in {args.trials}-trial blocks {mean:+.1%} +- {half:.1%} "
+        f"{verdict(mean, half)}: the goal's figure in {trials}-trial blocks {mean:+.1%} +- {half:.1%} "
         f"(goal < {GOAL:.0%}; PASS needs the whole interval below it, FAIL above it)"
     )
-    end()
-    return 0
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ round with the round's times [s]: the Ray sweep (``sweep X s``), the same trials
 (``same trials in one process Y s``) and in two plain processes (``in 2 plain processes Z s``),
 and the trials' own time in Ray's workers and in the plain processes. This script takes the
 2-worker rounds of every log given, in order, and prints each round's overheads and their mean
-with a 95 % Student t interval over all the rounds, with the bench's own verdict rule (PASS
+with a 95 % Student t interval over all the rounds, with the bench's own verdict rule (``bench_tune.verdict``: PASS
 when the whole interval of the overhead against one process / 2 lies below the 10 % goal, FAIL
 when it lies above, UNDECIDED otherwise). Runs of the same command on the same machine are
 samples of the same quantity; pooling them narrows the interval that one run's five rounds
@@ -24,10 +24,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from bench_tune import GOAL, verdict
 
 from astsmc_gym.metrics import ci95
-
-GOAL = 0.10  #: bench_tune.GOAL: Ray's overhead at 2 workers against one process / 2
 
 ROUND = re.compile(
     r"^\s*round (?P<round>\d+), W=2: ray\.init [\d.]+ s, sweep (?P<sweep>[\d.]+) s, .*?"
@@ -89,8 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     print(line)
     print(summary("Ray against 2 plain processes", plain)[2])
     print(summary("the trials' own time, Ray's workers against the plain processes", own)[2])
-    verdict = "PASS" if mean + half < GOAL else "FAIL" if mean - half > GOAL else "UNDECIDED"
-    print(f"{verdict}: the pooled interval {mean - half:+.1%} .. {mean + half:+.1%} against the goal < {GOAL:.0%}")
+    interval = f"{mean - half:+.1%} .. {mean + half:+.1%}"
+    print(f"{verdict(mean, half)}: the pooled interval {interval} against the goal < {GOAL:.0%}")
     return 0
 
 

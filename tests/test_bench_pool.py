@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import statistics
+import sys
 from pathlib import Path
 
 import pytest
@@ -15,9 +16,15 @@ LOG = ROOT / "docs" / "speed" / "bench_tune-2026-12-24-0143.log"
 
 
 def _pool():
+    """The script as a module, with its folder on the path as running it puts it (it imports
+    ``bench_tune``'s verdict rule)."""
     spec = importlib.util.spec_from_file_location("pool_bench_tune", ROOT / "benchmarks" / "pool_bench_tune.py")
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
     return module
 
 

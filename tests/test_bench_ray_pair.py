@@ -1,10 +1,11 @@
 """``benchmarks/bench_ray_pair.py``: each block runs the four sides in its own order, the goal's
-figure it prints is the product of Ray's own factor and the machine's, and bad options are one
-line."""
+figure it prints is the product of Ray's own factor and the machine's, a run stopped by SIGTERM
+still summarizes the blocks it finished, and bad options are one line."""
 
 from __future__ import annotations
 
 import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -21,17 +22,31 @@ BLOCK = re.compile(
 
 
 @pytest.mark.slow
-def test_blocks_rotate_their_order_and_the_goals_figure_is_the_product_of_its_factors():
+def test_blocks_rotate_their_order_the_goals_figure_is_the_product_of_its_factors_and_a_stop_keeps_them(tmp_path):
     pytest.importorskip("ray")
-    done = subprocess.run(
-        [sys.executable, str(BENCH), "--blocks", "2", "--trials", "2", "--episodes", "2"],
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=900,
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    rows = [m.groups() for m in map(BLOCK.match, done.stdout.splitlines()) if m]
+    # 3 blocks asked for; SIGTERM once the second block's line is out, as `kill` stops a long run
+    err_file = tmp_path / "stderr.txt"
+    with (
+        err_file.open("w") as err_out,
+        subprocess.Popen(
+            [sys.executable, str(BENCH), "--blocks", "3", "--trials", "2", "--episodes", "2"],
+            stdout=subprocess.PIPE,
+            stderr=err_out,
+            text=True,
+        ) as proc,
+    ):
+        assert proc.stdout is not None
+        lines = []
+        for line in proc.stdout:
+            lines.append(line)
+            if line.startswith("block 2 "):
+                proc.send_signal(signal.SIGTERM)
+                break
+        rest, _ = proc.communicate(timeout=900)
+    stdout = "".join(lines) + rest
+    assert proc.returncode == 143, err_file.read_text()[-2000:]
+    assert "stopped (SIGTERM) in block 3 of 3; the summary is over the 2 finished block(s)" in stdout, stdout
+    rows = [m.groups() for m in map(BLOCK.match, stdout.splitlines()) if m]
     # the first two of 8 orders: cyclic shifts of (ray, plain, serial, idle)
     assert [r[:5] for r in rows] == [("1", "ray", "plain", "serial", "idle"), ("2", "plain", "serial", "idle", "ray")]
     for *_, ray, plain, serial, goal, own, machine in rows:
@@ -42,8 +57,8 @@ def test_blocks_rotate_their_order_and_the_goals_figure_is_the_product_of_its_fa
         assert low - 0.0005 <= float(goal) / 100 <= high + 0.0005, (goal, ray, serial)
         # (1 + goal) = (1 + Ray's own) (1 + the machine's), to the print's rounding
         assert 1 + float(goal) / 100 == pytest.approx((1 + float(own) / 100) * (1 + float(machine) / 100), abs=0.01)
-    assert "over 2 blocks" in done.stdout
-    assert re.search(r"^(PASS|FAIL|UNDECIDED): the goal's figure in 2-trial blocks", done.stdout, re.M), done.stdout
+    assert "over 2 blocks" in stdout
+    assert re.search(r"^(PASS|FAIL|UNDECIDED): the goal's figure in 2-trial blocks", stdout, re.M), stdout
 
 
 @pytest.mark.parametrize("argv", [["--blocks", "1"], ["--trials", "0"]])
