@@ -35,9 +35,10 @@ first trial's start, the schedule's wait), and the machine alone (:func:`bench_t
 all four sides must agree bit for bit (asserted).
 
 Ctrl-C or SIGTERM (``kill``) stops the run: it prints the summary over the blocks it has
-finished (at least 2) and exits with 130 or 143. Ray's own handler is in place while a side
-runs on Ray (``ray.init`` sets it, and a shutdown leaves the default one), so the bench sets
-its own again for every side.
+finished (at least 2) and exits with 130, as the project's commands do, with Ray shut down. ``ray.init`` installs
+Ray's own SIGTERM handler, which ends the process on the spot, and a shutdown leaves the
+default one, so the bench sets its own again for every side, inside each Ray session. A
+SIGTERM in the second or so while a Ray starts or stops still ends the run as Ray ends it.
 
 Short blocks weigh the sweep's fixed start (fresh actors that import the project, a few
 seconds) more than the goal's 64-trial sweep does: the per-trial figures (own time) and the
@@ -105,7 +106,8 @@ def one_block(
     """
     x: dict[str, float] = {}
     for side in order:
-        # ray.init sets its own SIGTERM handler and a shutdown leaves the default one: set ours again
+        # a Ray side sets ours again inside its session: ray.init installs Ray's own handler, and
+        # a shutdown leaves the default one
         with sigterm_raises():
             if side == "ray":
                 r = ray_sweep(setup, len(pts), 2, schedule, tmp, points=pts)  # the sweep's trials: the block's points
@@ -115,7 +117,7 @@ def one_block(
             elif side == "plain":
                 x["plain"], x["plain_own"] = plain(setup, truth, 2, schedule)  # asserts the objectives
             elif side == "idle":
-                with ray_session(None, 2):
+                with ray_session(None, 2), sigterm_raises():
                     x["idle"], x["idle_own"] = plain(setup, truth, 2, schedule)
             else:  # serial
                 x["serial"], x["serial_own"], objectives = serial(setup, pts)
@@ -190,15 +192,16 @@ def main() -> int:
                 rows.append(factors(x))
                 print(block_line(b, order, x, rows[-1]), flush=True)
     except (KeyboardInterrupt, SystemExit) as e:  # Ctrl-C or SIGTERM: the finished blocks still count
+        # SIGTERM raises Terminated (Tune re-raises it as a KeyboardInterrupt), or SystemExit(15)
+        # from the handler ray.init sets while a Ray starts
         if isinstance(e, SystemExit) and e.code != signal.SIGTERM:
             raise
-        # SIGTERM raises Terminated outside Ray, and SystemExit(15) from Ray's own handler inside a session
-        stopped = f"stopped ({'interrupted' if type(e) is KeyboardInterrupt else 'SIGTERM'}) in block {len(rows) + 1}"
+        stopped = f"stopped (Ctrl-C or SIGTERM) in block {len(rows) + 1}"
         print(f"{stopped} of {args.blocks}; the summary is over the {len(rows)} finished block(s)", flush=True)
     if len(rows) >= 2:
         summary(rows, args.trials)
     end()
-    return (143 if "SIGTERM" in stopped else 130) if stopped else 0
+    return 130 if stopped else 0  # the project's commands' exit status for Ctrl-C and kill alike
 
 
 def block_line(b: int, order: tuple[str, ...], x: dict[str, float], f: dict[str, float]) -> str:

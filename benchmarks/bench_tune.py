@@ -75,7 +75,7 @@ from typing import Any
 from threadpoolctl import threadpool_limits
 
 from astsmc_eval import sweep, tune
-from astsmc_eval.io import write_json_atomic
+from astsmc_eval.io import sigterm_raises, write_json_atomic
 from astsmc_eval.ray_cluster import one_thread, ray_session
 from astsmc_eval.sweep import TellOrder, TrialRecord, heard, make_study, run_sweep
 from astsmc_gym.metrics import ci95
@@ -180,7 +180,7 @@ def ray_sweep(
         write_json_atomic(out / "trials.json", [records[n].as_data() for n in sorted(records)])
 
     t0 = time.perf_counter()
-    with ray_session(None, workers):
+    with ray_session(None, workers), sigterm_raises():  # after ray.init, which sets Ray's own handler
         t1 = time.perf_counter()
         before, driver0 = _tree(), time.process_time()
         trainable = tune.classical_trainable(setup.method, setup.space, setup.suites, setup.reference, MARGIN, None)

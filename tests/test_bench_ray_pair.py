@@ -1,6 +1,6 @@
 """``benchmarks/bench_ray_pair.py``: each block runs the four sides in its own order, the goal's
 figure it prints is the product of Ray's own factor and the machine's, a run stopped by SIGTERM
-still summarizes the blocks it finished, and bad options are one line."""
+still summarizes the blocks it finished and shuts its Ray down, and bad options are one line."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -44,8 +45,8 @@ def test_blocks_rotate_their_order_the_goals_figure_is_the_product_of_its_factor
                 break
         rest, _ = proc.communicate(timeout=900)
     stdout = "".join(lines) + rest
-    assert proc.returncode == 143, err_file.read_text()[-2000:]
-    assert "stopped (SIGTERM) in block 3 of 3; the summary is over the 2 finished block(s)" in stdout, stdout
+    assert proc.returncode == 130, err_file.read_text()[-2000:]
+    assert "stopped (Ctrl-C or SIGTERM) in block 3 of 3; the summary is over the 2 finished block(s)" in stdout, stdout
     rows = [m.groups() for m in map(BLOCK.match, stdout.splitlines()) if m]
     # the first two of 8 orders: cyclic shifts of (ray, plain, serial, idle)
     assert [r[:5] for r in rows] == [("1", "ray", "plain", "serial", "idle"), ("2", "plain", "serial", "idle", "ray")]
@@ -65,3 +66,41 @@ def test_blocks_rotate_their_order_the_goals_figure_is_the_product_of_its_factor
 def test_bad_options_are_one_line(argv):
     done = subprocess.run([sys.executable, str(BENCH), *argv], capture_output=True, text=True, check=False, timeout=120)
     assert done.returncode == 2 and "must be at least 2, got --trials" in done.stderr.splitlines()[-1], done.stderr
+
+
+@pytest.mark.slow
+def test_sigterm_while_a_side_runs_on_ray_stops_the_run_and_shuts_ray_down(tmp_path):
+    pytest.importorskip("ray")
+    psutil = pytest.importorskip("psutil")
+    err_file = tmp_path / "stderr.txt"
+    with (
+        err_file.open("w") as err_out,
+        subprocess.Popen(
+            [sys.executable, str(BENCH), "--blocks", "3", "--trials", "8", "--episodes", "2"],
+            stdout=subprocess.PIPE,
+            stderr=err_out,
+            text=True,
+        ) as proc,
+    ):
+        bench = psutil.Process(proc.pid)
+        ray_procs: list = []
+        deadline = time.monotonic() + 600
+        # block 1 runs its Ray side first: wait for a trial's actor, well past ray.init
+        while not any("ImplicitFunc" in _cmdline(p) for p in ray_procs) and time.monotonic() < deadline:
+            time.sleep(0.1)
+            ray_procs = bench.children(recursive=True)
+        assert any("ImplicitFunc" in _cmdline(p) for p in ray_procs), "no trial started on Ray"
+        proc.send_signal(signal.SIGTERM)
+        stdout, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err_file.read_text()[-2000:]
+    assert "stopped (Ctrl-C or SIGTERM) in block 1 of 3; the summary is over the 0 finished block(s)" in stdout, stdout
+    _, alive = psutil.wait_procs(ray_procs, timeout=30)
+    assert not alive, f"Ray's processes outlived the bench: {alive}"
+
+
+def _cmdline(p) -> str:
+    """A process's command line, or "" once it is gone."""
+    try:
+        return " ".join(p.cmdline())
+    except Exception:
+        return ""
