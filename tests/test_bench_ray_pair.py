@@ -4,11 +4,13 @@ still summarizes the blocks it finished and shuts its Ray down, and bad options 
 
 from __future__ import annotations
 
+import contextlib
 import re
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -22,20 +24,27 @@ BLOCK = re.compile(
 )
 
 
-@pytest.mark.slow
-def test_blocks_rotate_their_order_the_goals_figure_is_the_product_of_its_factors_and_a_stop_keeps_them(tmp_path):
-    pytest.importorskip("ray")
-    # 3 blocks asked for; SIGTERM once the second block's line is out, as `kill` stops a long run
-    err_file = tmp_path / "stderr.txt"
+@contextlib.contextmanager
+def _bench(err_file: Path, trials: int) -> Iterator[subprocess.Popen]:
+    """The bench asked for 3 blocks of ``trials`` tiny points, its stdout piped, its stderr to ``err_file``."""
     with (
         err_file.open("w") as err_out,
         subprocess.Popen(
-            [sys.executable, str(BENCH), "--blocks", "3", "--trials", "2", "--episodes", "2"],
+            [sys.executable, str(BENCH), "--blocks", "3", "--trials", str(trials), "--episodes", "2"],
             stdout=subprocess.PIPE,
             stderr=err_out,
             text=True,
         ) as proc,
     ):
+        yield proc
+
+
+@pytest.mark.slow
+def test_blocks_rotate_their_order_the_goals_figure_is_the_product_of_its_factors_and_a_stop_keeps_them(tmp_path):
+    pytest.importorskip("ray")
+    # 3 blocks asked for; SIGTERM once the second block's line is out, as `kill` stops a long run
+    err_file = tmp_path / "stderr.txt"
+    with _bench(err_file, trials=2) as proc:
         assert proc.stdout is not None
         lines = []
         for line in proc.stdout:
@@ -73,15 +82,7 @@ def test_sigterm_while_a_side_runs_on_ray_stops_the_run_and_shuts_ray_down(tmp_p
     pytest.importorskip("ray")
     psutil = pytest.importorskip("psutil")
     err_file = tmp_path / "stderr.txt"
-    with (
-        err_file.open("w") as err_out,
-        subprocess.Popen(
-            [sys.executable, str(BENCH), "--blocks", "3", "--trials", "8", "--episodes", "2"],
-            stdout=subprocess.PIPE,
-            stderr=err_out,
-            text=True,
-        ) as proc,
-    ):
+    with _bench(err_file, trials=8) as proc:
         bench = psutil.Process(proc.pid)
         ray_procs: list = []
         deadline = time.monotonic() + 600
