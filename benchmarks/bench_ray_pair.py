@@ -35,10 +35,9 @@ first trial's start, the schedule's wait), and the machine alone (:func:`bench_t
 all four sides must agree bit for bit (asserted).
 
 Ctrl-C or SIGTERM (``kill``) stops the run: it prints the summary over the blocks it has
-finished (at least 2) and exits with 130, as the project's commands do, with Ray shut down. ``ray.init`` installs
-Ray's own SIGTERM handler, which ends the process on the spot, and a shutdown leaves the
-default one, so the bench sets its own again for every side, inside each Ray session. A
-SIGTERM in the second or so while a Ray starts or stops still ends the run as Ray ends it.
+finished (at least 2) and exits with 130, as the project's commands do, with Ray shut down. One
+``sigterm_raises`` covers the run: :func:`astsmc_eval.ray_cluster.ray_session` keeps it through
+each Ray session (``ray.init`` would install Ray's own handler), a Ray's start included.
 
 Short blocks weigh the sweep's fixed start (fresh actors that import the project, a few
 seconds) more than the goal's 64-trial sweep does: the per-trial figures (own time) and the
@@ -53,7 +52,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import statistics
 import sys
 import tempfile
@@ -106,24 +104,20 @@ def one_block(
     """
     x: dict[str, float] = {}
     for side in order:
-        # a Ray side sets ours again inside its session: ray.init installs Ray's own handler, and
-        # a shutdown leaves the default one
-        with sigterm_raises():
-            if side == "ray":
-                r = ray_sweep(setup, len(pts), 2, schedule, tmp, points=pts)  # the sweep's trials: the block's points
-                got = [(rec.params, rec.objective) for rec in r["records"]]
-                assert got == [(t.params, t.objective) for t in truth], "Ray's trials differ from the warm-up's"
-                x |= {"ray": r["sweep"], "ray_own": r["trial_time"], "wait": r["wait"], "first_start": r["first_start"]}
-            elif side == "plain":
-                x["plain"], x["plain_own"] = plain(setup, truth, 2, schedule)  # asserts the objectives
-            elif side == "idle":
-                with ray_session(None, 2), sigterm_raises():
-                    x["idle"], x["idle_own"] = plain(setup, truth, 2, schedule)
-            else:  # serial
-                x["serial"], x["serial_own"], objectives = serial(setup, pts)
-                assert objectives == [t.objective for t in truth], "this process's objectives differ from the warm-up's"
-    with sigterm_raises():
-        x["machine"] = machine_probe(2)
+        if side == "ray":
+            r = ray_sweep(setup, len(pts), 2, schedule, tmp, points=pts)  # the sweep's trials: the block's points
+            got = [(rec.params, rec.objective) for rec in r["records"]]
+            assert got == [(t.params, t.objective) for t in truth], "Ray's trials differ from the warm-up's"
+            x |= {"ray": r["sweep"], "ray_own": r["trial_time"], "wait": r["wait"], "first_start": r["first_start"]}
+        elif side == "plain":
+            x["plain"], x["plain_own"] = plain(setup, truth, 2, schedule)  # asserts the objectives
+        elif side == "idle":
+            with ray_session(None, 2):
+                x["idle"], x["idle_own"] = plain(setup, truth, 2, schedule)
+        else:  # serial
+            x["serial"], x["serial_own"], objectives = serial(setup, pts)
+            assert objectives == [t.objective for t in truth], "this process's objectives differ from the warm-up's"
+    x["machine"] = machine_probe(2)
     return x
 
 
@@ -185,17 +179,13 @@ def main() -> int:
     rows: list[dict[str, float]] = []
     stopped = ""
     try:
-        with tempfile.TemporaryDirectory(prefix="bench-ray-pair-") as tmp:
+        with sigterm_raises(), tempfile.TemporaryDirectory(prefix="bench-ray-pair-") as tmp:
             for b in range(args.blocks):
                 order = ORDERS[b % len(ORDERS)]
                 x = one_block(setup, pts, truth, order, args.schedule, Path(tmp))
                 rows.append(factors(x))
                 print(block_line(b, order, x, rows[-1]), flush=True)
-    except (KeyboardInterrupt, SystemExit) as e:  # Ctrl-C or SIGTERM: the finished blocks still count
-        # SIGTERM raises Terminated (Tune re-raises it as a KeyboardInterrupt), or SystemExit(15)
-        # from the handler ray.init sets while a Ray starts
-        if isinstance(e, SystemExit) and e.code != signal.SIGTERM:
-            raise
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (Terminated; Tune re-raises it as a KeyboardInterrupt)
         stopped = f"stopped (Ctrl-C or SIGTERM) in block {len(rows) + 1}"
         print(f"{stopped} of {args.blocks}; the summary is over the {len(rows)} finished block(s)", flush=True)
     if len(rows) >= 2:

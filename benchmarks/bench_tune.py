@@ -180,7 +180,7 @@ def ray_sweep(
         write_json_atomic(out / "trials.json", [records[n].as_data() for n in sorted(records)])
 
     t0 = time.perf_counter()
-    with ray_session(None, workers), sigterm_raises():  # after ray.init, which sets Ray's own handler
+    with sigterm_raises(), ray_session(None, workers):  # SIGTERM: a KeyboardInterrupt, Ray shut down
         t1 = time.perf_counter()
         before, driver0 = _tree(), time.process_time()
         trainable = tune.classical_trainable(setup.method, setup.space, setup.suites, setup.reference, MARGIN, None)

@@ -14,6 +14,13 @@ machine, Ray's own driver and daemons included, so that how fast a sweep runs on
 would depend on its neighbours. Setting ``RAY_worker_niceness`` yourself overrides this; on a
 cluster each node's ``ray start`` sets its own (docs/tuning.md).
 
+``ray.init`` replaces the process's SIGTERM handler with Ray's own, which ends the process on the
+spot, and ``ray.shutdown`` leaves Python's default one. :func:`ray_session` keeps the caller's
+instead: a handler set before the session (:func:`astsmc_eval.io.sigterm_raises`, which makes
+SIGTERM a ``KeyboardInterrupt`` so that a command stops with its summary and its files whole) is
+set again once Ray has started and is in place after the session, and a SIGTERM that lands while
+Ray starts reaches it too, after the half-started Ray is shut down.
+
 Ray is the ``scale`` extra (``pip install 'astsmc-gym[scale]'``); without it, the commands that
 need it say so in one line.
 """
@@ -24,6 +31,8 @@ import contextlib
 import logging
 import os
 import re
+import signal
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -76,6 +85,9 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
 
     A Ray already started in this process (a test, a notebook) is used as it is and left
     running. A cluster that cannot be reached is a one-line ``ValueError`` naming the address.
+    The SIGTERM handler in place before the session (or ``SIG_IGN``) stays the process's
+    through it and after it, not Ray's (module docstring); a SIGTERM while Ray starts shuts the
+    half-started Ray down and then calls the caller's handler.
     """
     ray = require_ray()
     if ray.is_initialized():
@@ -88,6 +100,8 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
     os.environ.setdefault("RAY_DEDUP_LOGS", "0")
     if address not in (None, "local", "auto"):
         _probe(address)
+    main = threading.current_thread() is threading.main_thread()  # only there can Python set handlers
+    before = signal.getsignal(signal.SIGTERM) if main else None
     try:
         if address is None or address == "local":
             os.environ.setdefault("RAY_worker_niceness", str(WORKER_NICENESS))  # read by the raylet it starts
@@ -95,12 +109,39 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
         else:
             ray.init(address=address, logging_level=logging.ERROR, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError, TimeoutError) as e:
+        _restore(before)
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise ValueError(f"cannot start or reach Ray at {address or 'this machine'!r}: {first}") from None
+    except BaseException as e:  # Ctrl-C, or SIGTERM through Ray's handler, while Ray starts
+        ray.shutdown()
+        _restore(before)
+        if callable(before) and isinstance(e, SystemExit) and _from_rays_sigterm_handler(e):
+            before(signal.SIGTERM, None)  # the caller's handler: it raises (sigterm_raises' does)
+        raise
+    if before not in (None, signal.SIG_DFL):
+        signal.signal(signal.SIGTERM, before)  # the caller's handler, not Ray's, for the session
     try:
         yield ray
     finally:
         ray.shutdown()
+        _restore(before)
+
+
+def _restore(before: Any) -> None:
+    """Set SIGTERM's handler back to ``before`` (None: Python's default), in the main thread."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if before is None else before)
+
+
+def _from_rays_sigterm_handler(e: SystemExit) -> bool:
+    """Whether ``e`` was raised by one of Ray's SIGTERM handlers (``ray.init``'s exits with the
+    signal's number, the local node's with 1 after stopping its processes): the innermost frame of
+    its traceback is a function Ray names ``sigterm_handler``.
+    """
+    tb = e.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    return tb is not None and tb.tb_frame.f_code.co_name == "sigterm_handler"
 
 
 def _probe(address: str, timeout: float = 5.0) -> None:

@@ -667,7 +667,7 @@ def _main(args: argparse.Namespace, argv: Sequence[str] | None, methods: Mapping
 
         if replay:
             print(f"--resume: {len(replay)} trial(s) replayed from trials.json; {sweep.trials - len(replay)} to run")
-        with ray_session(address, sweep.workers), sigterm_raises():
+        with sigterm_raises(), ray_session(address, sweep.workers):
             trainable = (method.trainable or classical_trainable)(
                 method, space, suites, sweep.reference, sweep.budget_margin, argparse.Namespace(**sweep.settings)
             )

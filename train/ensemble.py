@@ -153,7 +153,7 @@ def train_ensemble(args: argparse.Namespace, command: str) -> Path:
         n_envs = int(params["n_envs"])
         check_training_seeds([TRAIN_SEEDS.start + s * n_envs + i for s in seeds for i in range(n_envs)])
         build(argparse.Namespace(**{**vars(args), "seed": seeds[0], "threads": 1}), params, runs[seeds[0]])
-    with ray_session(address, args.jobs) as ray, sigterm_raises():  # a cluster that does not answer: no folder
+    with sigterm_raises(), ray_session(address, args.jobs) as ray:  # a cluster that does not answer: no folder
         out.mkdir(parents=True, exist_ok=True)
         with lock_folder(out):
             if not args.resume:
