@@ -32,6 +32,10 @@ TOOLS = {
         "astsmc_eval.analysis.gain_scales",
         "Table 1's ASTSMC with fixed factors on its gains (a gain schedule's rival)",
     ),
+    "reference-shaping": (
+        "astsmc_eval.analysis.reference_shaping",
+        "Table 1's ASTSMC behind a reference prefilter (a reference shaper's rival)",
+    ),
     "residual-probe": ("astsmc_eval.analysis.residual_probe", "hand-written residuals on ASTSMC (bang-off, oracle)"),
     "training-figures": (
         "astsmc_eval.analysis.training_figures",

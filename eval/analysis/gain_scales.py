@@ -21,9 +21,7 @@ import numpy as np
 
 from astsmc_baselines.smc import ASTSMC, ASTSMC_GAINS
 from astsmc_eval.cli import Parser, bounded_float, positive_int, run
-from astsmc_eval.tune import load_suites
-from astsmc_gym import metrics
-from astsmc_gym.evaluation import rollout
+from astsmc_eval.tune import evaluate, load_suites
 from astsmc_gym.suites import Suite
 
 __all__ = ["main", "scaled_astsmc", "score"]
@@ -39,9 +37,8 @@ def scaled_astsmc(scale: float, kappa_scale: float, dt: float) -> ASTSMC:
 
 def score(suite: Suite, scale: float, kappa_scale: float) -> tuple[float, float]:
     """(mean RMS [deg], mean TV(u) [V/s]) of :func:`scaled_astsmc` on ``suite``."""
-    env = suite.env_settings
-    r = rollout(scaled_astsmc(scale, kappa_scale, env["dt"]), suite.scenario, suite.seeds, **env)
-    return float(metrics.rms_score(r.error).mean()), float(metrics.tv_rate(r.u, r.dt).mean())
+    result = evaluate(lambda s: scaled_astsmc(scale, kappa_scale, s.dt), [suite])
+    return result["rms_deg"][suite.name], result["tv_u"][suite.name]
 
 
 FACTOR = bounded_float(1e-3, 1e3)  #: a gain factor, from 1/1000 to 1000 times Table 1's
