@@ -87,6 +87,10 @@ class Suite:
         """The env settings of the suite, as keyword arguments of the envs and of ``rollout``."""
         return {"dt": self.dt, "u_max": self.u_max, "obs_noise": self.obs_noise}
 
+    def within_budget(self, tv_u: float) -> bool | None:
+        """Whether a mean TV(u) of ``tv_u`` [V/s] is within the suite's budget (None: no budget)."""
+        return None if self.tv_budget is None else bool(tv_u <= self.tv_budget)
+
     @property
     def episodes(self) -> int:
         """Number of episodes."""

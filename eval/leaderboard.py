@@ -205,7 +205,7 @@ def evaluate(policy_spec: str, suite: Suite, progress: Any = None, label: str | 
         "obs_noise": [float(x) for x in env["obs_noise"]],
         "tv_budget": suite.tv_budget,
         "budget_reason": suite.budget_reason,
-        "within_budget": None if suite.tv_budget is None else bool(tv_u <= suite.tv_budget),
+        "within_budget": suite.within_budget(tv_u),
         "seeds": [int(s) for s in r.seeds],
         "episode_rms_deg": [float(x) for x in per_episode],
         "episode_tv_u": [float(x) for x in tv.mean(axis=1)],

@@ -140,3 +140,18 @@ def test_the_tool_refuses_a_test_suite_and_a_bad_bandwidth(capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1
+
+
+def test_a_suites_budget_check_is_inclusive_and_none_without_a_budget():
+    """``Suite.within_budget``, the one check the leaderboard's rows and the tools' tables use."""
+    from dataclasses import replace
+
+    from astsmc_eval.analysis.gain_scales import budget_mark
+    from astsmc_gym.suites import get_suite
+
+    suite = get_suite("realistic-validation")
+    assert suite.tv_budget == 110.0
+    assert [suite.within_budget(tv) for tv in (109.9, 110.0, 110.1)] == [True, True, False]
+    assert [budget_mark(suite, tv) for tv in (110.0, 110.1)] == ["yes", "no"]
+    free = replace(suite, tv_budget=None)
+    assert free.within_budget(1e9) is None and budget_mark(free, 1e9) == "n/a"

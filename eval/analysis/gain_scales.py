@@ -15,6 +15,7 @@ Run: ``astsmc-analysis gain-scales [--suite realistic-validation] [--episodes 16
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -24,7 +25,7 @@ from astsmc_eval.cli import Parser, bounded_float, positive_int, run
 from astsmc_eval.tune import evaluate, load_suites
 from astsmc_gym.suites import Suite
 
-__all__ = ["main", "scaled_astsmc", "score"]
+__all__ = ["budget_mark", "main", "scaled_astsmc", "score", "score_policy"]
 
 PROG = "astsmc-analysis gain-scales"
 
@@ -37,8 +38,20 @@ def scaled_astsmc(scale: float, kappa_scale: float, dt: float) -> ASTSMC:
 
 def score(suite: Suite, scale: float, kappa_scale: float) -> tuple[float, float]:
     """(mean RMS [deg], mean TV(u) [V/s]) of :func:`scaled_astsmc` on ``suite``."""
-    result = evaluate(lambda s: scaled_astsmc(scale, kappa_scale, s.dt), [suite])
+    return score_policy(suite, lambda s: scaled_astsmc(scale, kappa_scale, s.dt))
+
+
+def score_policy(suite: Suite, policy: Callable[[Suite], Any]) -> tuple[float, float]:
+    """(mean RMS [deg], mean TV(u) [V/s]) of ``policy(suite)`` on ``suite``, as
+    :func:`astsmc_eval.tune.evaluate` scores it.
+    """
+    result = evaluate(policy, [suite])
     return result["rms_deg"][suite.name], result["tv_u"][suite.name]
+
+
+def budget_mark(suite: Suite, tv_u: float) -> str:
+    """The tables' "within budget" column for a mean TV(u) of ``tv_u`` [V/s]: yes, no or n/a."""
+    return {None: "n/a", True: "yes", False: "no"}[suite.within_budget(tv_u)]
 
 
 FACTOR = bounded_float(1e-3, 1e3)  #: a gain factor, from 1/1000 to 1000 times Table 1's
@@ -57,14 +70,15 @@ def parser() -> Parser:
 def body(args: Any) -> int:
     """Print one line per pair of factors."""
     (suite,) = load_suites([args.suite], args.episodes)
-    budget = suite.tv_budget
-    print(f"Table 1's ASTSMC, gains scaled, on {suite.name} ({suite.episodes} episodes, TV(u) budget {budget} V/s)")
+    print(
+        f"Table 1's ASTSMC, gains scaled, on {suite.name} ({suite.episodes} episodes, "
+        f"TV(u) budget {suite.tv_budget} V/s)"
+    )
     print(f"{'n, mu, eta x':>13} {'kappa x':>8} {'RMS [deg]':>10} {'TV(u) [V/s]':>12}  within budget")
     for scale in args.scales:
         for kappa_scale in args.kappa_scales:
             rms, tv = score(suite, scale, kappa_scale)
-            within = "n/a" if budget is None else ("yes" if tv <= budget else "no")
-            print(f"{scale:13g} {kappa_scale:8g} {rms:10.3f} {tv:12.1f}  {within}")
+            print(f"{scale:13g} {kappa_scale:8g} {rms:10.3f} {tv:12.1f}  {budget_mark(suite, tv)}")
     return 0
 
 

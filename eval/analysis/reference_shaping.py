@@ -20,9 +20,9 @@ from __future__ import annotations
 from typing import Any
 
 from astsmc_baselines.shaping import ReferenceShaping
-from astsmc_eval.analysis.gain_scales import FACTOR, scaled_astsmc
+from astsmc_eval.analysis.gain_scales import FACTOR, budget_mark, scaled_astsmc, score_policy
 from astsmc_eval.cli import Parser, bounded_float, positive_int, run
-from astsmc_eval.tune import evaluate, load_suites
+from astsmc_eval.tune import load_suites
 from astsmc_gym.suites import Suite
 
 __all__ = ["main", "score"]
@@ -41,8 +41,7 @@ def score(suite: Suite, omega: float | None, scale: float, kappa_scale: float) -
         base = scaled_astsmc(scale, kappa_scale, s.dt)
         return base if omega is None else ReferenceShaping(base, omega)
 
-    metrics = evaluate(policy, [suite])
-    return metrics["rms_deg"][suite.name], metrics["tv_u"][suite.name]
+    return score_policy(suite, policy)
 
 
 def parser() -> Parser:
@@ -59,10 +58,9 @@ def parser() -> Parser:
 def body(args: Any) -> int:
     """Print one line per bandwidth and adaptation factor, after the base alone."""
     (suite,) = load_suites([args.suite], args.episodes)
-    budget = suite.tv_budget
     print(
         f"Table 1's ASTSMC behind a reference prefilter, on {suite.name} ({suite.episodes} episodes, "
-        f"TV(u) budget {budget} V/s)"
+        f"TV(u) budget {suite.tv_budget} V/s)"
     )
     print(
         f"{'omega [rad/s]':>13} {'n, mu, eta x':>13} {'kappa x':>8} {'RMS [deg]':>10} {'TV(u) [V/s]':>12}"
@@ -72,9 +70,8 @@ def body(args: Any) -> int:
         for kappa_scale in args.kappa_scales:
             for omega in [None, *args.omegas]:
                 rms, tv = score(suite, omega, scale, kappa_scale)
-                within = "n/a" if budget is None else ("yes" if tv <= budget else "no")
                 name = "none" if omega is None else f"{omega:g}"
-                print(f"{name:>13} {scale:13g} {kappa_scale:8g} {rms:10.3f} {tv:12.1f}  {within}")
+                print(f"{name:>13} {scale:13g} {kappa_scale:8g} {rms:10.3f} {tv:12.1f}  {budget_mark(suite, tv)}")
     return 0
 
 
