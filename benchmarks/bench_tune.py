@@ -180,7 +180,7 @@ def ray_sweep(
         write_json_atomic(out / "trials.json", [records[n].as_data() for n in sorted(records)])
 
     t0 = time.perf_counter()
-    with sigterm_raises(), ray_session(None, workers):  # SIGTERM: a KeyboardInterrupt, Ray shut down
+    with ray_session(None, workers):  # keeps the caller's SIGTERM handler (main's, or bench_ray_pair's)
         t1 = time.perf_counter()
         before, driver0 = _tree(), time.process_time()
         trainable = tune.classical_trainable(setup.method, setup.space, setup.suites, setup.reference, MARGIN, None)
@@ -389,7 +389,8 @@ def main() -> int:
         f"ASTSMC reference {time.perf_counter() - t:.1f} s"
     )
     runs: dict[int, list[dict[str, Any]]] = {w: [] for w in sorted(set(args.workers))}
-    with tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp:
+    # SIGTERM raises, as Ctrl-C does, for the whole run: the temporary folder goes, Ray shuts down
+    with sigterm_raises(), tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp:
         for r in range(args.repeats):
             for w in runs:
                 ref = Serial(setup, args.trials, w, args.schedule)
