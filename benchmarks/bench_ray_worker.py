@@ -45,6 +45,7 @@ import numpy as np
 from bench_tune import MARGIN, SEED, Setup, _plain_trial, add_setup_options, begin, end
 
 from astsmc_eval import tune
+from astsmc_eval.io import sigterm_raises
 from astsmc_eval.ray_cluster import one_thread, ray_session
 from astsmc_eval.sweep import TellOrder, TrialRecord, make_study, run_sweep
 from astsmc_gym.metrics import ci95
@@ -74,7 +75,8 @@ def one_round(setup: Setup, pts: list[dict[str, Any]], tmp: Path) -> dict[str, A
     def on_record(rec: TrialRecord) -> None:
         done[rec.number] = (rec, time.time())
 
-    with ProcessPoolExecutor(1, mp_context=ctx, initializer=one_thread) as pool:
+    pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=one_thread)
+    try:
         pool.submit(_warm).result()
         with ray_session(None, 1):
             trainable = tune.classical_trainable(setup.method, setup.space, setup.suites, setup.reference, MARGIN, None)
@@ -94,6 +96,8 @@ def one_round(setup: Setup, pts: list[dict[str, Any]], tmp: Path) -> dict[str, A
             )
             t1 = time.time()
             plain = [f.result() for f in futures]
+    finally:  # on a stop, the plain process's queued trials are dropped: only its current one finishes
+        pool.shutdown(wait=True, cancel_futures=True)
     ray = [done[n] for n in sorted(done)]
     assert [r.params for r, _ in ray] == pts, "the sweep did not run the given points in order"
     for n, ((rec, _), (objective, _, _)) in enumerate(zip(ray, plain, strict=True)):
@@ -131,26 +135,34 @@ def main() -> int:
     p.add_argument("--trials", type=int, default=16, help="points per round (default 16)")
     p.add_argument("--rounds", type=int, default=3)
     args = p.parse_args()
-    if args.trials < 3:
-        p.error(f"--trials must be at least 3 (the first is left out), got {args.trials}")
+    if args.trials < 3 or args.rounds < 1:
+        p.error(f"--trials >= 3 (the first is left out) and --rounds >= 1 expected, got {args.trials}, {args.rounds}")
     begin()
     setup = Setup(args.method, args.suites, args.episodes)
     pts = points(setup, args.trials)
     pooled: list[float] = []
-    with tempfile.TemporaryDirectory(prefix="bench-ray-worker-") as tmp:
-        for r in range(args.rounds):
-            x = one_round(setup, pts, Path(tmp))
-            pooled += x["ratios"]
-            print(
-                f"round {r + 1}: a trial's own time in Ray's worker "
-                f"against the plain process at the same time {_interval(x['ratios'])}; own time of trials 2-N "
-                f"{x['ray_own']:.1f} s in Ray's worker, {x['plain_own']:.1f} s in the plain process; walls "
-                f"{x['ray_wall']:.1f} s (sweep) and {x['plain_wall']:.1f} s (plain); load {os.getloadavg()[0]:.2f}",
-                flush=True,
-            )
-    print(f"pooled over {args.rounds} round(s): Ray's worker against the plain process {_interval(pooled)}")
+    finished = 0
+    try:
+        # SIGTERM raises, as Ctrl-C does: the plain process, Ray and the temporary folder go
+        with sigterm_raises(), tempfile.TemporaryDirectory(prefix="bench-ray-worker-") as tmp:
+            for r in range(args.rounds):
+                x = one_round(setup, pts, Path(tmp))
+                pooled += x["ratios"]
+                finished += 1
+                print(
+                    f"round {r + 1}: a trial's own time in Ray's worker "
+                    f"against the plain process at the same time {_interval(x['ratios'])}; own time of trials 2-N "
+                    f"{x['ray_own']:.1f} s in Ray's worker, {x['plain_own']:.1f} s in the plain process; walls "
+                    f"{x['ray_wall']:.1f} s (sweep) and {x['plain_wall']:.1f} s (plain); "
+                    f"load {os.getloadavg()[0]:.2f}",
+                    flush=True,
+                )
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (Terminated; Tune re-raises it as a KeyboardInterrupt)
+        print(f"stopped (Ctrl-C or SIGTERM) in round {finished + 1} of {args.rounds}", flush=True)
+    if finished:
+        print(f"pooled over {finished} round(s): Ray's worker against the plain process {_interval(pooled)}")
     end()
-    return 0
+    return 0 if finished == args.rounds else 130  # the project's exit status for Ctrl-C and kill alike
 
 
 if __name__ == "__main__":

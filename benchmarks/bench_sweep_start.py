@@ -38,9 +38,11 @@ from pathlib import Path
 
 import numpy as np
 
+from astsmc_eval.io import sigterm_raises
 from astsmc_gym.metrics import ci95
 
 VARIANTS = ("default", "tensorboardx")  #: astsmc-tune's sweep; the same with Tune's automatic loggers
+STOP_TIMEOUT_S = 60.0  #: on a stop, how long a child may take to shut its Ray down before it is killed [s]
 
 
 def child(variant: str, trials: int, episodes: int) -> dict[str, float | bool]:
@@ -56,8 +58,8 @@ def child(variant: str, trials: int, episodes: int) -> dict[str, float | bool]:
     suites = tune.load_suites(["tracking-validation"], episodes)
     reference = tune.astsmc_reference(suites)
     starts: list[float] = []
-    out = Path(tempfile.mkdtemp(prefix="bench-sweep-start-"))
-    with ray_session(None, 2):
+    with sigterm_raises(), tempfile.TemporaryDirectory(prefix="bench-sweep-start-") as tmp, ray_session(None, 2):
+        out = Path(tmp)
         trainable = tune.classical_trainable(method, space, suites, reference, tune.DEFAULT_BUDGET_MARGIN, None)
         torch_before = "torch" in sys.modules
         t0, c0 = time.perf_counter(), time.process_time()
@@ -72,7 +74,7 @@ def child(variant: str, trials: int, episodes: int) -> dict[str, float | bool]:
             on_record=lambda r: starts.append(time.perf_counter() - r.wall_time_s),
         )
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    events = any(p.name.startswith("events.out.tfevents") for p in (out / "ray").rglob("*"))
+        events = any(p.name.startswith("events.out.tfevents") for p in (out / "ray").rglob("*"))
     return {
         "driver_cpu": cpu,
         "first_start": min(starts) - t0,
@@ -86,7 +88,17 @@ def child(variant: str, trials: int, episodes: int) -> dict[str, float | bool]:
 def run_child(variant: str, trials: int, episodes: int) -> dict[str, float | bool]:
     """:func:`child` in a fresh Python process; its result."""
     argv = [sys.executable, __file__, "--child", variant, "--trials", str(trials), "--episodes", str(episodes)]
-    done = subprocess.run(argv, capture_output=True, text=True, check=False)
+    with subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+        try:
+            stdout, stderr = proc.communicate()
+        except BaseException:  # Ctrl-C or SIGTERM here: the child shuts its Ray down, then goes
+            proc.terminate()
+            try:
+                proc.wait(timeout=STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            raise
+    done = subprocess.CompletedProcess(argv, proc.returncode, stdout, stderr)
     lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
     if done.returncode != 0 or not lines:
         tail = (done.stderr.strip().splitlines() or ["no output"])[-1]
@@ -116,24 +128,31 @@ def main() -> int:
     load = os.getloadavg()
     print(f"load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} ({os.cpu_count()} cores)")
     diffs: dict[str, list[float]] = {"driver_cpu": [], "first_start": [], "sweep": []}
-    for r in range(args.rounds):
-        order = VARIANTS if r % 2 == 0 else VARIANTS[::-1]
-        res = {v: run_child(v, args.trials, args.episodes) for v in order}
-        for k in diffs:
-            diffs[k].append(float(res["tensorboardx"][k]) - float(res["default"][k]))
-        for v, x in res.items():
-            print(
-                f"round {r + 1}, {v}: driver CPU {x['driver_cpu']:.2f} s, first trial at {x['first_start']:.2f} s, "
-                f"sweep {x['sweep']:.1f} s; torch in the driver {x['torch_after']} (before the sweep "
-                f"{x['torch_before']}); event files {x['events']}",
-                flush=True,
-            )
-    print(f"over {args.rounds} round(s), TensorBoardX's logger on less astsmc-tune's sweep (mean +- 95 %):")
-    for k, label in (("driver_cpu", "driver CPU"), ("first_start", "first trial's start"), ("sweep", "sweep wall")):
-        d = np.asarray(diffs[k])
-        half = f" +- {ci95(d):.2f} s" if d.size > 1 else " (one round: no interval)"
-        print(f"  {label}: {d.mean():+.2f} s{half}")
-    return 0
+    finished = 0
+    try:
+        with sigterm_raises():  # SIGTERM raises, as Ctrl-C does: the running child is stopped too
+            for r in range(args.rounds):
+                order = VARIANTS if r % 2 == 0 else VARIANTS[::-1]
+                res = {v: run_child(v, args.trials, args.episodes) for v in order}
+                for k in diffs:
+                    diffs[k].append(float(res["tensorboardx"][k]) - float(res["default"][k]))
+                finished += 1
+                for v, x in res.items():
+                    print(
+                        f"round {r + 1}, {v}: driver CPU {x['driver_cpu']:.2f} s, first trial at "
+                        f"{x['first_start']:.2f} s, sweep {x['sweep']:.1f} s; torch in the driver {x['torch_after']} "
+                        f"(before the sweep {x['torch_before']}); event files {x['events']}",
+                        flush=True,
+                    )
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (Terminated)
+        print(f"stopped (Ctrl-C or SIGTERM) in round {finished + 1} of {args.rounds}", flush=True)
+    if finished:
+        print(f"over {finished} round(s), TensorBoardX's logger on less astsmc-tune's sweep (mean +- 95 %):")
+        for k, label in (("driver_cpu", "driver CPU"), ("first_start", "first trial's start"), ("sweep", "sweep wall")):
+            d = np.asarray(diffs[k])
+            half = f" +- {ci95(d):.2f} s" if d.size > 1 else " (one round: no interval)"
+            print(f"  {label}: {d.mean():+.2f} s{half}")
+    return 0 if finished == args.rounds else 130  # the project's exit status for Ctrl-C and kill alike
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -78,30 +77,12 @@ def test_bad_options_are_one_line(argv):
 
 
 @pytest.mark.slow
-def test_sigterm_while_a_side_runs_on_ray_stops_the_run_and_shuts_ray_down(tmp_path):
+def test_sigterm_while_a_side_runs_on_ray_stops_the_run_and_shuts_ray_down(tmp_path, sigterm_at_first_trial, all_gone):
     pytest.importorskip("ray")
-    psutil = pytest.importorskip("psutil")
     err_file = tmp_path / "stderr.txt"
     with _bench(err_file, trials=8) as proc:
-        bench = psutil.Process(proc.pid)
-        ray_procs: list = []
-        deadline = time.monotonic() + 600
-        # block 1 runs its Ray side first: wait for a trial's actor, well past ray.init
-        while not any("ImplicitFunc" in _cmdline(p) for p in ray_procs) and time.monotonic() < deadline:
-            time.sleep(0.1)
-            ray_procs = bench.children(recursive=True)
-        assert any("ImplicitFunc" in _cmdline(p) for p in ray_procs), "no trial started on Ray"
-        proc.send_signal(signal.SIGTERM)
+        ray_procs = sigterm_at_first_trial(proc)  # block 1 runs its Ray side first
         stdout, _ = proc.communicate(timeout=300)
     assert proc.returncode == 130, err_file.read_text()[-2000:]
     assert "stopped (Ctrl-C or SIGTERM) in block 1 of 3; the summary is over the 0 finished block(s)" in stdout, stdout
-    _, alive = psutil.wait_procs(ray_procs, timeout=30)
-    assert not alive, f"Ray's processes outlived the bench: {alive}"
-
-
-def _cmdline(p) -> str:
-    """A process's command line, or "" once it is gone."""
-    try:
-        return " ".join(p.cmdline())
-    except Exception:
-        return ""
+    all_gone(ray_procs)

@@ -1,0 +1,73 @@
+"""Fixtures shared by the benches' stop tests (``tests/test_bench_*.py``)."""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+
+def _cmdline(p: Any) -> str:
+    """A process's command line, or "" once it is gone."""
+    try:
+        return " ".join(p.cmdline())
+    except Exception:
+        return ""
+
+
+@pytest.fixture
+def sigterm_at_first_trial() -> Callable[[subprocess.Popen], list[Any]]:
+    """``stop(proc)``: waits (up to 600 s) until a Ray Tune trial's actor (``ImplicitFunc``) runs
+    among ``proc``'s descendants, well past ``ray.init``, then sends ``proc`` SIGTERM, as ``kill``
+    stops a long run. Returns the descendants seen at that moment (``psutil.Process``), so that a
+    test can check that none outlives ``proc``. Fails if no trial starts.
+    """
+    psutil = pytest.importorskip("psutil")
+
+    def stop(proc: subprocess.Popen) -> list[Any]:
+        parent = psutil.Process(proc.pid)
+        seen: list[Any] = []
+        deadline = time.monotonic() + 600
+        while not any("ImplicitFunc" in _cmdline(p) for p in seen):
+            assert proc.poll() is None, f"the process ended (status {proc.returncode}) before a trial started"
+            assert time.monotonic() < deadline, "no trial started on Ray within 600 s"
+            time.sleep(0.1)
+            seen = parent.children(recursive=True)
+        proc.send_signal(signal.SIGTERM)
+        return seen
+
+    return stop
+
+
+@pytest.fixture
+def all_gone() -> Callable[[list[Any]], None]:
+    """``check(procs)``: every process of ``procs`` has ended within 30 s, or the test fails
+    naming the survivors.
+    """
+    psutil = pytest.importorskip("psutil")
+
+    def check(procs: list[Any]) -> None:
+        _, alive = psutil.wait_procs(procs, timeout=30)
+        assert not alive, f"processes outlived the bench: {[_cmdline(p) for p in alive]}"
+
+    return check
+
+
+@pytest.fixture
+def short_tmpdir() -> Iterator[Path]:
+    """A fresh, empty folder with a short path, for a child's ``TMPDIR``: Ray puts its sockets
+    under the temporary directory, and pytest's ``tmp_path`` is too long for a socket's path
+    (107 bytes). Removed afterwards.
+    """
+    path = Path(tempfile.mkdtemp(prefix="t", dir="/tmp"))
+    try:
+        yield path
+    finally:
+        shutil.rmtree(path, ignore_errors=True)
