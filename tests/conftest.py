@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import signal
 import subprocess
@@ -71,3 +72,27 @@ def short_tmpdir() -> Iterator[Path]:
         yield path
     finally:
         shutil.rmtree(path, ignore_errors=True)
+
+
+@pytest.fixture
+def stopped_at_first_trial(
+    sigterm_at_first_trial: Callable[[subprocess.Popen], list[Any]], short_tmpdir: Path
+) -> Callable[[list[str]], tuple[int, str, str, list[Any], Path]]:
+    """``run(argv)``: runs ``argv`` with :func:`short_tmpdir` as its ``TMPDIR``, sends it SIGTERM
+    once a Tune trial runs (:func:`sigterm_at_first_trial`) and waits (up to 300 s) for it to
+    end. Returns its exit status, stdout, stderr, the descendants seen at the signal and the
+    ``TMPDIR``.
+    """
+
+    def run(argv: list[str]) -> tuple[int, str, str, list[Any], Path]:
+        env = {**os.environ, "TMPDIR": str(short_tmpdir)}
+        # files, not pipes: nobody reads a pipe while waiting for the trial, and a full one would block
+        with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+            with subprocess.Popen(argv, stdout=out, stderr=err, text=True, env=env) as proc:
+                procs = sigterm_at_first_trial(proc)
+                proc.wait(timeout=300)
+            out.seek(0)
+            err.seek(0)
+            return proc.returncode, out.read(), err.read(), procs, short_tmpdir
+
+    return run

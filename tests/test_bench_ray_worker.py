@@ -3,7 +3,6 @@ runs stops the bench with status 130, its Ray, its plain process and its tempora
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -24,16 +23,11 @@ def test_bad_options_are_one_line(argv):
 
 
 @pytest.mark.slow
-def test_sigterm_in_the_first_round_stops_the_bench_and_leaves_nothing(short_tmpdir, sigterm_at_first_trial, all_gone):
+def test_sigterm_in_the_first_round_stops_the_bench_and_leaves_nothing(stopped_at_first_trial, all_gone):
     pytest.importorskip("ray")
-    tmpdir = short_tmpdir
     argv = [sys.executable, str(BENCH), "--rounds", "2", "--trials", "8", "--episodes", "2"]
-    with subprocess.Popen(
-        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "TMPDIR": str(tmpdir)}
-    ) as proc:
-        procs = sigterm_at_first_trial(proc)
-        stdout, stderr = proc.communicate(timeout=300)
-    assert proc.returncode == 130, stderr[-2000:]
+    status, stdout, stderr, procs, tmpdir = stopped_at_first_trial(argv)
+    assert status == 130, stderr[-2000:]
     assert "stopped (Ctrl-C or SIGTERM) in round 1 of 2" in stdout, stdout
     assert "pooled over" not in stdout and "round 1:" not in stdout  # no round finished: nothing to pool
     all_gone(procs)  # Ray's processes and the plain process

@@ -4,7 +4,6 @@ with Tune's automatic loggers on, it does both (the cost the bench measures)."""
 
 from __future__ import annotations
 
-import os
 import re
 import subprocess
 import sys
@@ -51,17 +50,12 @@ def test_bad_options_are_one_line():
 
 
 @pytest.mark.slow
-def test_sigterm_stops_the_running_child_its_ray_and_its_folder(short_tmpdir, sigterm_at_first_trial, all_gone):
+def test_sigterm_stops_the_running_child_its_ray_and_its_folder(stopped_at_first_trial, all_gone):
     pytest.importorskip("ray")
     pytest.importorskip("tensorboardX")
-    tmpdir = short_tmpdir
     argv = [sys.executable, str(BENCH), "--rounds", "2", "--trials", "4", "--episodes", "5"]
-    with subprocess.Popen(
-        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "TMPDIR": str(tmpdir)}
-    ) as proc:
-        procs = sigterm_at_first_trial(proc)  # the first child's sweep (its own local Ray)
-        stdout, stderr = proc.communicate(timeout=300)
-    assert proc.returncode == 130, stderr[-2000:]
+    status, stdout, stderr, procs, tmpdir = stopped_at_first_trial(argv)  # in the first child's sweep
+    assert status == 130, stderr[-2000:]
     assert "stopped (Ctrl-C or SIGTERM) in round 1 of 2" in stdout, stdout
     assert "round(s), TensorBoardX" not in stdout  # no round finished: no differences to print
     all_gone(procs)  # the child, its Ray's processes
