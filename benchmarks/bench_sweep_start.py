@@ -98,11 +98,10 @@ def run_child(variant: str, trials: int, episodes: int) -> dict[str, float | boo
             except subprocess.TimeoutExpired:
                 proc.kill()
             raise
-    done = subprocess.CompletedProcess(argv, proc.returncode, stdout, stderr)
-    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
-    if done.returncode != 0 or not lines:
-        tail = (done.stderr.strip().splitlines() or ["no output"])[-1]
-        raise SystemExit(f"the {variant} sweep failed (status {done.returncode}): {tail}")
+    lines = [line for line in stdout.splitlines() if line.startswith("{")]
+    if proc.returncode != 0 or not lines:
+        tail = (stderr.strip().splitlines() or ["no output"])[-1]
+        raise SystemExit(f"the {variant} sweep failed (status {proc.returncode}): {tail}")
     return json.loads(lines[-1])
 
 

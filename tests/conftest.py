@@ -24,30 +24,6 @@ def _cmdline(p: Any) -> str:
 
 
 @pytest.fixture
-def sigterm_at_first_trial() -> Callable[[subprocess.Popen], list[Any]]:
-    """``stop(proc)``: waits (up to 600 s) until a Ray Tune trial's actor (``ImplicitFunc``) runs
-    among ``proc``'s descendants, well past ``ray.init``, then sends ``proc`` SIGTERM, as ``kill``
-    stops a long run. Returns the descendants seen at that moment (``psutil.Process``), so that a
-    test can check that none outlives ``proc``. Fails if no trial starts.
-    """
-    psutil = pytest.importorskip("psutil")
-
-    def stop(proc: subprocess.Popen) -> list[Any]:
-        parent = psutil.Process(proc.pid)
-        seen: list[Any] = []
-        deadline = time.monotonic() + 600
-        while not any("ImplicitFunc" in _cmdline(p) for p in seen):
-            assert proc.poll() is None, f"the process ended (status {proc.returncode}) before a trial started"
-            assert time.monotonic() < deadline, "no trial started on Ray within 600 s"
-            time.sleep(0.1)
-            seen = parent.children(recursive=True)
-        proc.send_signal(signal.SIGTERM)
-        return seen
-
-    return stop
-
-
-@pytest.fixture
 def all_gone() -> Callable[[list[Any]], None]:
     """``check(procs)``: every process of ``procs`` has ended within 30 s, or the test fails
     naming the survivors.
@@ -75,14 +51,27 @@ def short_tmpdir() -> Iterator[Path]:
 
 
 @pytest.fixture
-def stopped_at_first_trial(
-    sigterm_at_first_trial: Callable[[subprocess.Popen], list[Any]], short_tmpdir: Path
-) -> Callable[[list[str]], tuple[int, str, str, list[Any], Path]]:
-    """``run(argv)``: runs ``argv`` with :func:`short_tmpdir` as its ``TMPDIR``, sends it SIGTERM
-    once a Tune trial runs (:func:`sigterm_at_first_trial`) and waits (up to 300 s) for it to
-    end. Returns its exit status, stdout, stderr, the descendants seen at the signal and the
-    ``TMPDIR``.
+def stopped_at_first_trial(short_tmpdir: Path) -> Callable[[list[str]], tuple[int, str, str, list[Any], Path]]:
+    """``run(argv)``: runs ``argv`` with :func:`short_tmpdir` as its ``TMPDIR``, waits (up to
+    600 s) until a Ray Tune trial's actor (``ImplicitFunc``) runs among its descendants, well
+    past ``ray.init``, then sends it SIGTERM, as ``kill`` stops a long run, and waits (up to
+    300 s) for it to end. Returns its exit status, stdout, stderr, the descendants seen at the
+    signal (``psutil.Process``, so that a test can check that none outlives it) and the
+    ``TMPDIR``. Fails if the process ends, or no trial starts, before the signal.
     """
+    psutil = pytest.importorskip("psutil")
+
+    def sigterm_at_first_trial(proc: subprocess.Popen) -> list[Any]:
+        parent = psutil.Process(proc.pid)
+        seen: list[Any] = []
+        deadline = time.monotonic() + 600
+        while not any("ImplicitFunc" in _cmdline(p) for p in seen):
+            assert proc.poll() is None, f"the process ended (status {proc.returncode}) before a trial started"
+            assert time.monotonic() < deadline, "no trial started on Ray within 600 s"
+            time.sleep(0.1)
+            seen = parent.children(recursive=True)
+        proc.send_signal(signal.SIGTERM)
+        return seen
 
     def run(argv: list[str]) -> tuple[int, str, str, list[Any], Path]:
         env = {**os.environ, "TMPDIR": str(short_tmpdir)}

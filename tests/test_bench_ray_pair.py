@@ -77,12 +77,10 @@ def test_bad_options_are_one_line(argv):
 
 
 @pytest.mark.slow
-def test_sigterm_while_a_side_runs_on_ray_stops_the_run_and_shuts_ray_down(tmp_path, sigterm_at_first_trial, all_gone):
+def test_sigterm_while_a_side_runs_on_ray_stops_the_run_and_shuts_ray_down(stopped_at_first_trial, all_gone):
     pytest.importorskip("ray")
-    err_file = tmp_path / "stderr.txt"
-    with _bench(err_file, trials=8) as proc:
-        ray_procs = sigterm_at_first_trial(proc)  # block 1 runs its Ray side first
-        stdout, _ = proc.communicate(timeout=300)
-    assert proc.returncode == 130, err_file.read_text()[-2000:]
+    argv = [sys.executable, str(BENCH), "--blocks", "3", "--trials", "8", "--episodes", "2"]
+    status, stdout, stderr, ray_procs, _ = stopped_at_first_trial(argv)  # block 1 runs its Ray side first
+    assert status == 130, stderr[-2000:]
     assert "stopped (Ctrl-C or SIGTERM) in block 1 of 3; the summary is over the 0 finished block(s)" in stdout, stdout
     all_gone(ray_procs)
