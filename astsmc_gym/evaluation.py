@@ -52,6 +52,8 @@ class Rollout:
         seeds: the episodes' seeds.
         theta, theta_ref: angle and reference [deg] (with ``record=True``).
         b: each episode's true b_i [1/s], ``(E, 3)``.
+        kinds: each episode's reference kind (``"steps"``, ``"min-jerk"``, ``"sine"`` or
+            ``"sines"``), ``E`` entries.
         internals: ``policy.last`` entries per period (with ``record=True``).
 
     """
@@ -63,6 +65,7 @@ class Rollout:
     dt: float
     seeds: list[int]
     b: np.ndarray
+    kinds: tuple[str, ...]
     theta: np.ndarray | None = None
     theta_ref: np.ndarray | None = None
     internals: dict[str, np.ndarray] = field(default_factory=dict)
@@ -121,6 +124,7 @@ def rollout(
     if getattr(policy, "privileged", False):  # an oracle: it asks for the episodes' true parameters
         policy.set_episode_params(np.arange(n), info["params"])
     b = np.array(info["b"], dtype=np.float64)
+    kinds = env.reference_kinds
     error = np.empty((n, periods, 3))
     u = np.empty((n, periods, 3))
     theta = np.empty((n, periods, 3)) if record else None
@@ -164,6 +168,7 @@ def rollout(
         dt=dt,
         seeds=seeds,
         b=b,
+        kinds=kinds,
         theta=theta,
         theta_ref=theta_ref,
         internals=internals,

@@ -149,6 +149,7 @@ class ReferenceSpec:
                 amplitude=np.stack([a for a, _, _ in parts], axis=1),
                 omega=np.stack([w for _, w, _ in parts], axis=1),
                 phase=np.stack([ph for _, _, ph in parts], axis=1),
+                kind=self.kind,
             )
         if self.kind == "min-jerk" and self.move_time < dt:
             raise ValueError(
@@ -170,6 +171,7 @@ class ReferenceSpec:
             amplitude=zeros,
             omega=zeros.copy(),
             phase=zeros.copy(),
+            kind=self.kind,
         )
 
 
@@ -211,6 +213,9 @@ class ReferenceRow:
         dt: control period [s].
         amplitude, omega, phase: the sinusoids [deg], [rad/s], [rad], shape ``(3, C)`` (one
             column per component; ``(3,)`` is read as one component).
+        kind: the kind of the spec it was drawn from (``"steps"``, ``"min-jerk"``, ``"sine"``
+            or ``"sines"``; for a mixture, the spec this episode drew). It does not change the
+            trajectory: analyses split a suite's episodes by it.
 
     """
 
@@ -221,8 +226,11 @@ class ReferenceRow:
     amplitude: np.ndarray
     omega: np.ndarray
     phase: np.ndarray
+    kind: str
 
     def __post_init__(self) -> None:
+        if self.kind not in REFERENCE_KINDS:
+            raise ValueError(f"reference kind: {self.kind!r} is not one of {list(REFERENCE_KINDS)}")
         for name in ("amplitude", "omega", "phase"):
             v = np.asarray(getattr(self, name), dtype=np.float64)
             object.__setattr__(self, name, np.ascontiguousarray(v.reshape(N_JOINTS, -1)))

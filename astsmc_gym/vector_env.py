@@ -79,6 +79,7 @@ class ThreeDofArmVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._b = np.zeros((self.num_envs, N_JOINTS))
         self._params: dict[str, np.ndarray] = {}  #: each sub-env's true parameters (privileged)
+        self._kinds: tuple[str, ...] = ("",) * self.num_envs  #: each sub-env's reference kind
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
         self._time = np.zeros(self.num_envs)  #: time into each sub-env's episode [s]
         self._mask = np.ones(self.num_envs, dtype=bool)
@@ -92,6 +93,14 @@ class ThreeDofArmVectorEnv(VectorEnv):
         (privileged: for oracles and asymmetric critics; what ``info["params"]`` hands out).
         """
         return self._params
+
+    @property
+    def reference_kinds(self) -> tuple[str, ...]:
+        """The kind of each sub-env's current reference (``"steps"``, ``"min-jerk"``,
+        ``"sine"`` or ``"sines"``; under a mixture, the spec its episode drew), ``num_envs``
+        entries; ``""`` before the first reset. Not privileged: the reference is observed.
+        """
+        return self._kinds
 
     @property
     def episode_time(self) -> np.ndarray:
@@ -171,6 +180,10 @@ class ThreeDofArmVectorEnv(VectorEnv):
         for v in params.values():
             v.setflags(write=False)
         self._params = params
+        kinds = list(self._kinds)
+        for r, e in zip(rows, episodes, strict=True):
+            kinds[r] = e.reference.kind
+        self._kinds = tuple(kinds)
         return obs, f
 
     def reset(

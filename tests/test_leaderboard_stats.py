@@ -225,11 +225,12 @@ def test_episodes_csv_has_one_line_per_episode_and_row_and_averages_to_the_row(s
     rows, out = short
     with (out / "episodes.csv").open() as f:
         lines = list(csv.DictReader(f))
-    assert list(lines[0]) == ["suite", "policy", "seed", "rms_deg", "tv_u_v_per_s"]
+    assert list(lines[0]) == ["suite", "policy", "seed", "reference", "rms_deg", "tv_u_v_per_s"]
     assert len(lines) == sum(r["episodes"] for r in rows) == 16
     for r in rows:
         mine = [x for x in lines if x["policy"] == r["policy"] and x["suite"] == r["suite"]]
         assert [int(x["seed"]) for x in mine] == r["seeds"]
+        assert [x["reference"] for x in mine] == r["episode_reference"] == ["steps"] * 4  # randomized: steps
         assert np.mean([float(x["rms_deg"]) for x in mine]) == pytest.approx(r["rms_mean_deg"], rel=1e-12)
         assert np.mean([float(x["tv_u_v_per_s"]) for x in mine]) == pytest.approx(r["tv_u"], rel=1e-12, abs=1e-15)
     flat = (out / "leaderboard.csv").read_text()

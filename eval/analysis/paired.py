@@ -6,7 +6,13 @@ the first is summarised by its mean, its 95 % interval (Student t on the paired 
 :func:`astsmc_gym.metrics.paired`) and the number of episodes where it is better. An interval
 that contains 0 means the two are statistically tied on these episodes.
 
-Run: ``astsmc-analysis paired pid residual-sac sac-pure astsmc --suite randomized-test``.
+With ``--by-reference`` the same comparison follows for the episodes of each reference kind
+(``steps``, ``min-jerk``, ``sines``, ... : under a mixed scenario such as ``realistic``, the
+spec each episode drew), each headed by its number of episodes and its share of the reference
+policy's summed RMS: a kind whose episodes have a large RMS decides the suite's mean.
+
+Run: ``astsmc-analysis paired pid residual-sac sac-pure astsmc --suite randomized-test``, or
+``astsmc-analysis paired oracle dob-tuned pid-tuned --suite realistic-test --by-reference``.
 """
 
 from __future__ import annotations
@@ -26,10 +32,16 @@ __all__ = ["compare", "main"]
 PROG = "astsmc-analysis paired"
 
 
-def compare(specs: list[str], suite: str, episodes: int | None = None) -> list[dict[str, Any]]:
+def compare(
+    specs: list[str], suite: str, episodes: int | None = None, by_reference: bool = False
+) -> list[dict[str, Any]]:
     """Each policy of ``specs`` after the first against the first, on ``suite`` (its first
     ``episodes``): one dict per policy with the paired RMS difference [deg] and TV(u)
-    difference [V/s] (:class:`~astsmc_gym.metrics.Paired`), and both policies' means.
+    difference [V/s] (:class:`~astsmc_gym.metrics.Paired`), both policies' means, and
+    ``reference_kind`` ``"all"``. With ``by_reference``, then the same for each reference kind
+    in the order the suite's episodes first show it, its ``reference_kind`` that kind, and for
+    every dict ``episodes`` (how many) and ``share``: the fraction of the reference policy's
+    summed per-episode RMS that those episodes hold.
     """
     if len(specs) < 2:
         raise ValueError(f"policies: expected a reference and at least one other, got {specs}")
@@ -38,23 +50,32 @@ def compare(specs: list[str], suite: str, episodes: int | None = None) -> list[d
         s = s.head(min(episodes, s.episodes))
     env = s.env_settings  # as the leaderboard scores them: the suite's dt, u_max and sensing
     policies = [make_policy(p, dt=env["dt"], suite=s.name) for p in specs]  # fail on a bad spec before any run
-    scores = []
+    scores, kinds = [], np.array([], dtype=str)
     for policy in policies:
         r = rollout(policy, s.scenario, s.seeds, **env)
         scores.append((metrics.rms_score(r.error), metrics.tv_rate(r.u, r.dt).mean(axis=1)))
-    (rms0, tv0), rows = scores[0], []
-    for spec, (rms, tv) in zip(specs[1:], scores[1:], strict=True):
-        rows.append(
-            {
-                "policy": policy_label(spec),
-                "reference": policy_label(specs[0]),
-                "suite": s.name,
-                "rms_deg": float(np.mean(rms)),
-                "reference_rms_deg": float(np.mean(rms0)),
-                "rms": metrics.paired(rms0, rms),
-                "tv": metrics.paired(tv0, tv),
-            }
-        )
+        kinds = np.array(r.kinds)
+    groups = [("all", np.ones(kinds.size, dtype=bool))]
+    if by_reference:
+        groups += [(k, kinds == k) for k in dict.fromkeys(kinds.tolist())]
+    rms0, tv0 = scores[0]
+    rows = []
+    for kind, m in groups:
+        for spec, (rms, tv) in zip(specs[1:], scores[1:], strict=True):
+            rows.append(
+                {
+                    "policy": policy_label(spec),
+                    "reference": policy_label(specs[0]),
+                    "suite": s.name,
+                    "reference_kind": kind,
+                    "episodes": int(m.sum()),
+                    "share": float(rms0[m].sum() / rms0.sum()) if rms0.sum() > 0 else float("nan"),
+                    "rms_deg": float(np.mean(rms[m])),
+                    "reference_rms_deg": float(np.mean(rms0[m])),
+                    "rms": metrics.paired(rms0[m], rms[m]),
+                    "tv": metrics.paired(tv0[m], tv[m]),
+                }
+            )
     return rows
 
 
@@ -66,23 +87,37 @@ def parser() -> Parser:
     )
     p.add_argument("--suite", default="randomized-test", help="suite name or file (default: randomized-test)")
     p.add_argument("--episodes", type=positive_int, help="the suite's first N episodes (default: all)")
+    p.add_argument(
+        "--by-reference",
+        action="store_true",
+        help="also compare on the episodes of each reference kind (steps, min-jerk, sines, ...)",
+    )
     return p
 
 
 def body(args: Any) -> int:
-    """Print one line per policy."""
-    rows = compare(args.policies, args.suite, args.episodes)
-    first = rows[0]
-    print(
-        f"paired against {first['reference']} on {first['suite']} ({first['rms'].n} episodes); d = policy - reference"
-    )
-    print(f"  {first['reference']:<24} RMS {first['reference_rms_deg']:.3f} deg")
-    for r in rows:
-        d, tv = r["rms"], r["tv"]
-        print(
-            f"  {r['policy']:<24} RMS {r['rms_deg']:.3f} deg, d = {d.mean:+.3f} ± {d.ci95:.3f} deg, "
-            f"better in {d.wins} of {d.n}; TV(u) d = {tv.mean:+.2f} ± {tv.ci95:.2f} V/s"
-        )
+    """Print one line per policy, for the whole suite, then (``--by-reference``) per kind."""
+    rows = compare(args.policies, args.suite, args.episodes, args.by_reference)
+    for kind in dict.fromkeys(r["reference_kind"] for r in rows):
+        group = [r for r in rows if r["reference_kind"] == kind]
+        first = group[0]
+        if kind == "all":
+            print(
+                f"paired against {first['reference']} on {first['suite']} ({first['rms'].n} episodes); "
+                "d = policy - reference"
+            )
+        else:
+            print(
+                f"reference kind {kind}: {first['episodes']} episodes, "
+                f"{100 * first['share']:.1f} % of {first['reference']}'s summed RMS"
+            )
+        print(f"  {first['reference']:<24} RMS {first['reference_rms_deg']:.4f} deg")
+        for r in group:
+            d, tv = r["rms"], r["tv"]
+            print(
+                f"  {r['policy']:<24} RMS {r['rms_deg']:.4f} deg, d = {d.mean:+.4f} ± {d.ci95:.4f} deg, "
+                f"better in {d.wins} of {d.n}; TV(u) d = {tv.mean:+.2f} ± {tv.ci95:.2f} V/s"
+            )
     return 0
 
 
