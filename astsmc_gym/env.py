@@ -122,7 +122,9 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
     applied voltage over the period just simulated [V]; ``f`` the perturbation f_i at that
     period's start [deg/s^2]; ``b`` the episode's true b_i [1/s]; ``failure``; at reset,
     ``params``: the episode's true parameters (privileged information, for oracles and
-    asymmetric critics: a dict of per-joint arrays, :meth:`astsmc_gym.scenarios.Episode.params`).
+    asymmetric critics: a dict of per-joint arrays, :meth:`astsmc_gym.scenarios.Episode.params`)
+    and ``reference_kind``, the kind of the episode's reference (``"steps"``, ``"min-jerk"``,
+    ``"sine"`` or ``"sines"``; under a mixture, the one the episode drew).
     With an input delay or an actuator lag, ``u`` is the saturated command of the period and
     ``u_applied`` the voltage that reached the motor.
 
@@ -192,6 +194,7 @@ class ThreeDofArmEnv(gym.Env[np.ndarray, np.ndarray]):
         err = self._batch.error(_ROW0)[0]
         info = {"time": 0.0, "error": err, "u": np.zeros(N_JOINTS), "f": f[0], "b": self._b.copy(), "failure": False}
         info["params"] = {k: v.copy() for k, v in self._params.items()}
+        info["reference_kind"] = episode.reference.kind
         if self.render_mode == "human":
             self.render()
         self._ready = True

@@ -21,7 +21,7 @@ from astsmc_gym.scenarios import Scenario, resolve_scenario
 from astsmc_gym.schema import check_periods
 from astsmc_gym.vector_env import ThreeDofArmVectorEnv
 
-__all__ = ["Policy", "Rollout", "rollout"]
+__all__ = ["Policy", "Rollout", "by_kind", "rollout"]
 
 
 class Policy(Protocol):
@@ -78,6 +78,15 @@ class Rollout:
     def rms(self) -> np.ndarray:
         """RMS per episode and joint [deg], ``(E, 3)``."""
         return metrics.rms(self.error)
+
+
+def by_kind(kinds: Sequence[str]) -> dict[str, np.ndarray]:
+    """The episodes of each reference kind: kind -> boolean mask over ``kinds`` (shape
+    ``(E,)``), the kinds in the order the episodes first show them (as :attr:`Rollout.kinds`
+    and the leaderboard's ``episode_reference`` list them).
+    """
+    labels = np.asarray(list(kinds), dtype=str)
+    return {k: labels == k for k in dict.fromkeys(labels.tolist())}
 
 
 def rollout(

@@ -38,7 +38,8 @@ class ThreeDofArmVectorEnv(VectorEnv):
     ``error`` [deg], ``u`` [V], ``f`` [deg/s^2], ``b`` [1/s], ``failure``, and ``u_applied`` [V]
     with a delay or a lag; at a reset, and in a step where sub-envs started new episodes,
     ``params``: the true parameters (privileged) of every sub-env, a dict of ``(num_envs, 3)``
-    arrays, its mask the sub-envs that started (see the scalar env). Arguments are those of
+    arrays, its mask the sub-envs that started (see the scalar env), and ``reference_kind``, a
+    ``(num_envs,)`` array of each sub-env's reference kind, with the same mask. Arguments are those of
     :class:`~astsmc_gym.env.ThreeDofArmEnv` plus ``num_envs`` and ``max_episode_steps``.
     ``reset(options=...)`` accepts the scalar env's options (they apply to the sub-envs being
     reset, for that episode) and gymnasium's ``reset_mask``.
@@ -213,6 +214,7 @@ class ThreeDofArmVectorEnv(VectorEnv):
             self._batch.error(), np.zeros((self.num_envs, N_JOINTS)), f, np.zeros(self.num_envs, dtype=bool)
         )
         info["params"], info["_params"] = self._params, mask.copy()
+        info["reference_kind"], info["_reference_kind"] = np.array(self._kinds), mask.copy()
         return obs, info
 
     # ------------------------------------------------------------------ stepping
@@ -243,8 +245,9 @@ class ThreeDofArmVectorEnv(VectorEnv):
         self._prev_done = terminated | truncated
         self._last_obs = obs
         info = self._info(error, u, f, terminated)
-        if started.any():  # the true parameters of the episodes that started in this step
+        if started.any():  # the true parameters and reference kinds of the episodes that started now
             info["params"], info["_params"] = self._params, started
+            info["reference_kind"], info["_reference_kind"] = np.array(self._kinds), started
         for k, v in extra.items():
             info[k], info[f"_{k}"] = v, self._mask
         return obs, reward, terminated, truncated, info

@@ -79,7 +79,7 @@ from astsmc_eval.io import (
 from astsmc_eval.models import RL_EXTRA_HINT, rl_available, set_torch_threads
 from astsmc_eval.policies import BUILTIN, make_policy, needs_rl, policy_label, policy_labels, shipped_models
 from astsmc_gym import metrics
-from astsmc_gym.evaluation import rollout
+from astsmc_gym.evaluation import by_kind, rollout
 from astsmc_gym.params import DT
 from astsmc_gym.suites import SUITES, Suite, check_test_seeds, get_suite
 
@@ -183,7 +183,7 @@ def evaluate(policy_spec: str, suite: Suite, progress: Any = None, label: str | 
     wall = time.perf_counter() - t0
     per_episode = metrics.rms_score(r.error)
     tv = metrics.tv_rate(r.u, dt)  # (E, 3)
-    steps = np.array([k == "steps" for k in r.kinds])  # a mixed suite's step episodes too
+    steps = by_kind(r.kinds).get("steps", np.zeros(len(r.kinds), dtype=bool))  # a mixed suite's too
     overshoot, settle = metrics.step_response(r.theta[steps], r.theta_ref[steps], dt) if steps.any() else (None, None)
     tv_u = float(tv.mean())
     return {
@@ -426,7 +426,31 @@ def to_markdown(rows: list[dict[str, Any]], command: str) -> str:
                 + "".join(f" {c} |" for c in cells)
             )
         out.append("")
+        out += _by_reference(group)
     return "\n".join(out)
+
+
+def _by_reference(group: list[dict[str, Any]]) -> list[str]:
+    """A suite's second table when its episodes' references are of several kinds (a mixed
+    scenario such as ``realistic``): each row's mean RMS [deg] over the episodes of each kind,
+    the rows in the suite's order; nothing for a suite of one kind (or rows without
+    ``episode_reference``).
+    """
+    kinds = by_kind(group[0].get("episode_reference") or [])
+    if len(kinds) < 2:
+        return []
+    out = [
+        "RMS [deg] by the kind of each episode's reference: the mean over the episodes of that kind",
+        "(their number in brackets); `astsmc-analysis paired --by-reference` gives the paired intervals.",
+        "",
+        "| rank | policy | " + " | ".join(f"{_md(k)} ({int(m.sum())}) [deg]" for k, m in kinds.items()) + " |",
+        "|---|---|" + "---|" * len(kinds),
+    ]
+    for i, r in enumerate(group, 1):
+        rms, mine = np.asarray(r["episode_rms_deg"]), by_kind(r["episode_reference"])
+        cells = " | ".join(f"{rms[mine[k]].mean():.4f}" for k in kinds)
+        out.append(f"| {_rank_cell(r, i)} | {_md(r['policy'])} | {cells} |")
+    return [*out, ""]
 
 
 def _headline_cell(r: dict[str, Any] | None) -> str:

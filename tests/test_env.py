@@ -95,7 +95,7 @@ def test_spaces_and_info():
     assert env.action_space == gym.spaces.Box(-U_MAX, U_MAX, (3,), np.float32)
     assert env.observation_space.shape == (15,) and env.observation_space.dtype == np.float32
     obs, info = env.reset(seed=3)
-    assert set(info) == {"time", "error", "u", "f", "b", "failure", "params"}
+    assert set(info) == {"time", "error", "u", "f", "b", "failure", "params", "reference_kind"}
     np.testing.assert_array_equal(info["params"]["b"], info["b"])
     obs2, reward, _term, _trunc, info2 = env.step(np.array([20.0, -20.0, 1.0], dtype=np.float32))
     assert set(info2) == {"time", "error", "u", "f", "b", "failure"}

@@ -127,3 +127,57 @@ def test_the_cli_prints_a_block_per_kind_and_only_with_the_flag(capsys):
     assert all(" episodes, " in h and "% of zero's summed RMS" in h for h in heads)
     assert paired.main(["zero", "astsmc", "--suite", MIXED.name, "--episodes", "2"]) == 0
     assert not [line for line in capsys.readouterr().out.splitlines() if line.startswith("reference kind ")]
+
+
+def test_the_markdown_has_a_table_by_kind_for_a_mixed_suite_only(pid_row):
+    from astsmc_eval import leaderboard
+
+    ast = evaluate("astsmc", MIXED)
+    one_kind = evaluate("astsmc", get_suite("randomized-test").head(3))
+    md = leaderboard.to_markdown(leaderboard.rank([pid_row, ast, one_kind]), "cmd")
+    mixed, steps_only = (s.splitlines() for s in md.split("\n## ")[1:])
+    order = list(dict.fromkeys(pid_row["episode_reference"]))
+    counts = [pid_row["episode_reference"].count(k) for k in order]
+    head = "| rank | policy | " + " | ".join(f"{k} ({n}) [deg]" for k, n in zip(order, counts, strict=True)) + " |"
+    assert head in mixed and sorted(counts) == [3, 4, 5] and sum(counts) == MIXED.episodes
+    table = mixed[mixed.index(head) + 2 :][:2]
+    for line, row in zip(table, leaderboard.rank([pid_row, ast]), strict=True):
+        rms, kinds = np.array(row["episode_rms_deg"]), np.array(row["episode_reference"])
+        cells = [f"{rms[kinds == k].mean():.4f}" for k in order]
+        assert line == f"| {row['rank']} | {row['policy']} | " + " | ".join(cells) + " |"
+    assert not any("by the kind of each episode's reference" in line for line in steps_only)
+
+
+def test_both_envs_hand_out_the_kind_at_a_reset_and_the_vector_env_at_an_autoreset():
+    import gymnasium as gym
+
+    import astsmc_gym  # noqa: F401  (registers the env)
+
+    seed = MIXED.seeds[0]
+    env = gym.make("ThreeDofArm-v0", scenario="realistic")
+    _, info = env.reset(seed=seed)
+    want = draw_episode(PRESETS["realistic"], seeding.np_random(seed)[0], DT)[0].reference.kind
+    assert info["reference_kind"] == want
+    env.close()
+    venv = ThreeDofArmVectorEnv(num_envs=2, scenario="realistic", dt=DT, max_episode_steps=2)
+    _, info = venv.reset(seed=[seed, seed])
+    assert list(info["reference_kind"]) == [want, want] and info["_reference_kind"].all()
+    for _ in range(2):
+        _, _, _, truncated, info = venv.step(np.zeros((2, 3), np.float32))
+    assert truncated.all() and "reference_kind" not in info
+    _, _, _, _, info = venv.step(np.zeros((2, 3), np.float32))  # the autoreset: new episodes start
+    assert info["_reference_kind"].all() and tuple(info["reference_kind"]) == venv.reference_kinds
+    venv.close()
+
+
+def test_by_kind_masks_each_kind_in_first_seen_order():
+    from astsmc_gym.evaluation import by_kind
+
+    masks = by_kind(["sines", "steps", "sines", "min-jerk"])
+    assert list(masks) == ["sines", "steps", "min-jerk"]
+    assert [m.tolist() for m in masks.values()] == [
+        [True, False, True, False],
+        [False, True, False, False],
+        [False, False, False, True],
+    ]
+    assert by_kind([]) == {}

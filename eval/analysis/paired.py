@@ -24,7 +24,7 @@ import numpy as np
 from astsmc_eval.cli import Parser, positive_int, run
 from astsmc_eval.policies import make_policy, policy_label
 from astsmc_gym import metrics
-from astsmc_gym.evaluation import rollout
+from astsmc_gym.evaluation import by_kind, rollout
 from astsmc_gym.suites import get_suite
 
 __all__ = ["compare", "main"]
@@ -50,17 +50,14 @@ def compare(
         s = s.head(min(episodes, s.episodes))
     env = s.env_settings  # as the leaderboard scores them: the suite's dt, u_max and sensing
     policies = [make_policy(p, dt=env["dt"], suite=s.name) for p in specs]  # fail on a bad spec before any run
-    scores, kinds = [], np.array([], dtype=str)
+    scores = []
     for policy in policies:
         r = rollout(policy, s.scenario, s.seeds, **env)
         scores.append((metrics.rms_score(r.error), metrics.tv_rate(r.u, r.dt).mean(axis=1)))
-        kinds = np.array(r.kinds)
-    groups = [("all", np.ones(kinds.size, dtype=bool))]
-    if by_reference:
-        groups += [(k, kinds == k) for k in dict.fromkeys(kinds.tolist())]
+    groups = {"all": np.ones(len(r.kinds), dtype=bool)} | (by_kind(r.kinds) if by_reference else {})
     rms0, tv0 = scores[0]
     rows = []
-    for kind, m in groups:
+    for kind, m in groups.items():
         for spec, (rms, tv) in zip(specs[1:], scores[1:], strict=True):
             rows.append(
                 {
