@@ -63,6 +63,7 @@ from bench_ray_worker import points
 from bench_tune import (
     GOAL,
     Setup,
+    Stop,
     _plain_trial,
     add_setup_options,
     begin,
@@ -74,7 +75,6 @@ from bench_tune import (
 )
 
 from astsmc_eval import sweep
-from astsmc_eval.io import sigterm_raises
 from astsmc_eval.ray_cluster import ray_session
 from astsmc_eval.sweep import TrialRecord
 from astsmc_gym.metrics import ci95
@@ -177,21 +177,17 @@ def main() -> int:
         f"schedule {args.schedule}"
     )
     rows: list[dict[str, float]] = []
-    stopped = ""
-    try:
-        with sigterm_raises(), tempfile.TemporaryDirectory(prefix="bench-ray-pair-") as tmp:
-            for b in range(args.blocks):
-                order = ORDERS[b % len(ORDERS)]
-                x = one_block(setup, pts, truth, order, args.schedule, Path(tmp))
-                rows.append(factors(x))
-                print(block_line(b, order, x, rows[-1]), flush=True)
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (Terminated; Tune re-raises it as a KeyboardInterrupt)
-        stopped = f"stopped (Ctrl-C or SIGTERM) in block {len(rows) + 1}"
-        print(f"{stopped} of {args.blocks}; the summary is over the {len(rows)} finished block(s)", flush=True)
+    with Stop("block", args.blocks) as stop, tempfile.TemporaryDirectory(prefix="bench-ray-pair-") as tmp:
+        for b in range(args.blocks):
+            order = ORDERS[b % len(ORDERS)]
+            x = one_block(setup, pts, truth, order, args.schedule, Path(tmp))
+            rows.append(factors(x))
+            print(block_line(b, order, x, rows[-1]), flush=True)
+            stop.done()
     if len(rows) >= 2:
         summary(rows, args.trials)
     end()
-    return 130 if stopped else 0  # the project's commands' exit status for Ctrl-C and kill alike
+    return stop.status
 
 
 def block_line(b: int, order: tuple[str, ...], x: dict[str, float], f: dict[str, float]) -> str:

@@ -42,10 +42,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from bench_tune import MARGIN, SEED, Setup, _plain_trial, add_setup_options, begin, end
+from bench_tune import MARGIN, SEED, Setup, Stop, _plain_trial, add_setup_options, begin, end
 
 from astsmc_eval import tune
-from astsmc_eval.io import sigterm_raises
 from astsmc_eval.ray_cluster import one_thread, ray_session
 from astsmc_eval.sweep import TellOrder, TrialRecord, make_study, run_sweep
 from astsmc_gym.metrics import ci95
@@ -141,28 +140,24 @@ def main() -> int:
     setup = Setup(args.method, args.suites, args.episodes)
     pts = points(setup, args.trials)
     pooled: list[float] = []
-    finished = 0
-    try:
-        # SIGTERM raises, as Ctrl-C does: the plain process, Ray and the temporary folder go
-        with sigterm_raises(), tempfile.TemporaryDirectory(prefix="bench-ray-worker-") as tmp:
-            for r in range(args.rounds):
-                x = one_round(setup, pts, Path(tmp))
-                pooled += x["ratios"]
-                finished += 1
-                print(
-                    f"round {r + 1}: a trial's own time in Ray's worker "
-                    f"against the plain process at the same time {_interval(x['ratios'])}; own time of trials 2-N "
-                    f"{x['ray_own']:.1f} s in Ray's worker, {x['plain_own']:.1f} s in the plain process; walls "
-                    f"{x['ray_wall']:.1f} s (sweep) and {x['plain_wall']:.1f} s (plain); "
-                    f"load {os.getloadavg()[0]:.2f}",
-                    flush=True,
-                )
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (Terminated; Tune re-raises it as a KeyboardInterrupt)
-        print(f"stopped (Ctrl-C or SIGTERM) in round {finished + 1} of {args.rounds}", flush=True)
-    if finished:
-        print(f"pooled over {finished} round(s): Ray's worker against the plain process {_interval(pooled)}")
+    # Ctrl-C or SIGTERM: the plain process, Ray and the temporary folder go
+    with Stop("round", args.rounds) as stop, tempfile.TemporaryDirectory(prefix="bench-ray-worker-") as tmp:
+        for r in range(args.rounds):
+            x = one_round(setup, pts, Path(tmp))
+            pooled += x["ratios"]
+            stop.done()
+            print(
+                f"round {r + 1}: a trial's own time in Ray's worker "
+                f"against the plain process at the same time {_interval(x['ratios'])}; own time of trials 2-N "
+                f"{x['ray_own']:.1f} s in Ray's worker, {x['plain_own']:.1f} s in the plain process; walls "
+                f"{x['ray_wall']:.1f} s (sweep) and {x['plain_wall']:.1f} s (plain); "
+                f"load {os.getloadavg()[0]:.2f}",
+                flush=True,
+            )
+    if stop.finished:
+        print(f"pooled over {stop.finished} round(s): Ray's worker against the plain process {_interval(pooled)}")
     end()
-    return 0 if finished == args.rounds else 130  # the project's exit status for Ctrl-C and kill alike
+    return stop.status
 
 
 if __name__ == "__main__":

@@ -124,34 +124,32 @@ def main() -> int:
     except ImportError:
         print("tensorboardX is not installed: Tune adds no TensorBoardX logger here, nothing to measure")
         return 0
+    from bench_tune import Stop  # here, not at the top: a child measures its own imports
+
     load = os.getloadavg()
     print(f"load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} ({os.cpu_count()} cores)")
     diffs: dict[str, list[float]] = {"driver_cpu": [], "first_start": [], "sweep": []}
-    finished = 0
-    try:
-        with sigterm_raises():  # SIGTERM raises, as Ctrl-C does: the running child is stopped too
-            for r in range(args.rounds):
-                order = VARIANTS if r % 2 == 0 else VARIANTS[::-1]
-                res = {v: run_child(v, args.trials, args.episodes) for v in order}
-                for k in diffs:
-                    diffs[k].append(float(res["tensorboardx"][k]) - float(res["default"][k]))
-                finished += 1
-                for v, x in res.items():
-                    print(
-                        f"round {r + 1}, {v}: driver CPU {x['driver_cpu']:.2f} s, first trial at "
-                        f"{x['first_start']:.2f} s, sweep {x['sweep']:.1f} s; torch in the driver {x['torch_after']} "
-                        f"(before the sweep {x['torch_before']}); event files {x['events']}",
-                        flush=True,
-                    )
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (Terminated)
-        print(f"stopped (Ctrl-C or SIGTERM) in round {finished + 1} of {args.rounds}", flush=True)
-    if finished:
-        print(f"over {finished} round(s), TensorBoardX's logger on less astsmc-tune's sweep (mean +- 95 %):")
+    with Stop("round", args.rounds) as stop:  # Ctrl-C or SIGTERM: the running child is stopped too
+        for r in range(args.rounds):
+            order = VARIANTS if r % 2 == 0 else VARIANTS[::-1]
+            res = {v: run_child(v, args.trials, args.episodes) for v in order}
+            for k in diffs:
+                diffs[k].append(float(res["tensorboardx"][k]) - float(res["default"][k]))
+            stop.done()
+            for v, x in res.items():
+                print(
+                    f"round {r + 1}, {v}: driver CPU {x['driver_cpu']:.2f} s, first trial at "
+                    f"{x['first_start']:.2f} s, sweep {x['sweep']:.1f} s; torch in the driver {x['torch_after']} "
+                    f"(before the sweep {x['torch_before']}); event files {x['events']}",
+                    flush=True,
+                )
+    if stop.finished:
+        print(f"over {stop.finished} round(s), TensorBoardX's logger on less astsmc-tune's sweep (mean +- 95 %):")
         for k, label in (("driver_cpu", "driver CPU"), ("first_start", "first trial's start"), ("sweep", "sweep wall")):
             d = np.asarray(diffs[k])
             half = f" +- {ci95(d):.2f} s" if d.size > 1 else " (one round: no interval)"
             print(f"  {label}: {d.mean():+.2f} s{half}")
-    return 0 if finished == args.rounds else 130  # the project's exit status for Ctrl-C and kill alike
+    return stop.status
 
 
 if __name__ == "__main__":

@@ -43,6 +43,8 @@ Prints, for each W (the min over ``--repeats`` rounds of each time):
 
 PASS/FAIL is against overhead(2) < 10 % for the sweep proper; the exit status is 0 either way
 unless ``--check`` is given. The machine is shared: the load average at start and end is printed.
+Ctrl-C or SIGTERM stops the run with a line saying in which round, the summary over the rounds
+it finished (what :mod:`pool_bench_tune` reads) and exit status 130 (:class:`Stop`).
 
 Paired rounds (``--repeats`` R >= 2): the machine's speed drifts from minute to minute, by as
 much as the goal, so a run's min over rounds mixes phases. Each round's overhead is its own
@@ -101,6 +103,45 @@ def end() -> None:
     """The load average at the end of a bench's run (:func:`begin` prints it at the start)."""
     load1 = os.getloadavg()
     print(f"load average at end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+
+
+class Stop:
+    """A bench's run of ``total`` units (rounds, blocks) that Ctrl-C or SIGTERM may end early.
+
+    As a context manager it makes SIGTERM raise as Ctrl-C does (:func:`sigterm_raises`, so
+    the ``with`` blocks inside it clean up: temporary folders, Ray, child processes). On
+    either it prints where the run stopped and carries on after the block, so that the bench
+    prints its summary over the units it finished (:meth:`done` counts them). ``status`` is 0
+    when every unit finished, else 130, the project's exit status for Ctrl-C and kill alike.
+    """
+
+    def __init__(self, unit: str, total: int) -> None:
+        self.unit, self.total, self.finished = unit, total, 0
+        self._signals = contextlib.ExitStack()
+
+    def done(self) -> None:
+        """One more unit finished."""
+        self.finished += 1
+
+    @property
+    def status(self) -> int:
+        """The bench's exit status: 0 when every unit finished, else 130."""
+        return 0 if self.finished == self.total else 130
+
+    def __enter__(self) -> Stop:
+        self._signals.enter_context(sigterm_raises())
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: Any) -> bool:
+        self._signals.close()
+        if kind is None or not issubclass(kind, KeyboardInterrupt):  # Terminated (SIGTERM) is one
+            return False
+        print(
+            f"stopped (Ctrl-C or SIGTERM) in {self.unit} {self.finished + 1} of {self.total}; "
+            f"the summary is over the {self.finished} finished {self.unit}(s)",
+            flush=True,
+        )
+        return True
 
 
 def add_setup_options(p: argparse.ArgumentParser) -> None:
@@ -379,6 +420,8 @@ def main() -> int:
         help="run the sweeps on Tune's own actor cache, without astsmc_eval.sweep.keep_actors (for comparison)",
     )
     args = p.parse_args()
+    if args.trials < 1 or args.repeats < 1 or args.episodes < 1:
+        p.error(f"--trials, --repeats and --episodes >= 1 expected, got {args.trials}, {args.repeats}, {args.episodes}")
     begin()
     t = time.perf_counter()
     setup = Setup(args.method, args.suites, args.episodes)
@@ -389,8 +432,8 @@ def main() -> int:
         f"ASTSMC reference {time.perf_counter() - t:.1f} s"
     )
     runs: dict[int, list[dict[str, Any]]] = {w: [] for w in sorted(set(args.workers))}
-    # SIGTERM raises, as Ctrl-C does, for the whole run: the temporary folder goes, Ray shuts down
-    with sigterm_raises(), tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp:
+    # Ctrl-C or SIGTERM: the temporary folder goes, Ray shuts down, the finished rounds are summarised
+    with Stop("round", args.repeats) as stop, tempfile.TemporaryDirectory(prefix="bench-tune-") as tmp:
         for r in range(args.repeats):
             for w in runs:
                 ref = Serial(setup, args.trials, w, args.schedule)
@@ -437,12 +480,17 @@ def main() -> int:
                     + f"; load {os.getloadavg()[0]:.2f}",
                     flush=True,
                 )
+            stop.done()
+    runs = {w: rs[: stop.finished] for w, rs in runs.items()}  # a stopped round's first W is dropped
+    if not stop.finished:
+        end()
+        return stop.status
     best = {
         w: {k: min(x[k] for x in rs) for k in rs[0] if k not in ("drift", "machine") and not k.startswith("steal")}
         for w, rs in runs.items()
     }
     n = args.trials
-    print(f"min over {args.repeats} round(s) of each time:")
+    print(f"min over {stop.finished} round(s) of each time:")
     for w, b in best.items():
         over = b["sweep"] / (b["serial"] / w) - 1
         over_init = (b["init"] + b["sweep"]) / (b["serial"] / w) - 1
@@ -473,7 +521,7 @@ def main() -> int:
             f"scaling 1 -> 2 workers: wall_ray(1) / wall_ray(2) = {b1['sweep'] / b2['sweep']:.2f} "
             f"(ideal 2.00; with ray.init {(b1['sweep'] + b1['init']) / (b2['sweep'] + b2['init']):.2f})"
         )
-    if args.repeats > 1:
+    if stop.finished > 1:
         outcome = paired_summary(runs)
     else:
         w = max(runs)
@@ -481,7 +529,7 @@ def main() -> int:
         outcome = "PASS" if over < GOAL else "FAIL"
         print(f"{outcome}: overhead at {w} worker(s) {over:+.1%} (goal < {GOAL:.0%} at 2, the sweep proper)")
     end()
-    return 1 if args.check and outcome != "PASS" else 0
+    return stop.status or (1 if args.check and outcome != "PASS" else 0)
 
 
 def verdict(mean: float, half: float) -> str:
@@ -540,7 +588,7 @@ def paired_summary(runs: dict[int, list[dict[str, Any]]]) -> str:
                 f"the machine alone is over the goal (its interval's low end {low:+.1%}): no engine can pass "
                 "against the one-process time halved on this machine now"
             )
-    return verdict
+    return result
 
 
 if __name__ == "__main__":

@@ -448,7 +448,8 @@ def _by_reference(group: list[dict[str, Any]]) -> list[str]:
     ]
     for i, r in enumerate(group, 1):
         rms, mine = np.asarray(r["episode_rms_deg"]), by_kind(r["episode_reference"])
-        cells = " | ".join(f"{rms[mine[k]].mean():.4f}" for k in kinds)
+        # the board's 3 decimals: a regenerated board matches the committed one to 1 in the last digit
+        cells = " | ".join(f"{rms[mine[k]].mean():.3f}" for k in kinds)
         out.append(f"| {_rank_cell(r, i)} | {_md(r['policy'])} | {cells} |")
     return [*out, ""]
 

@@ -143,7 +143,7 @@ def test_the_markdown_has_a_table_by_kind_for_a_mixed_suite_only(pid_row):
     table = mixed[mixed.index(head) + 2 :][:2]
     for line, row in zip(table, leaderboard.rank([pid_row, ast]), strict=True):
         rms, kinds = np.array(row["episode_rms_deg"]), np.array(row["episode_reference"])
-        cells = [f"{rms[kinds == k].mean():.4f}" for k in order]
+        cells = [f"{rms[kinds == k].mean():.3f}" for k in order]
         assert line == f"| {row['rank']} | {row['policy']} | " + " | ".join(cells) + " |"
     assert not any("by the kind of each episode's reference" in line for line in steps_only)
 
