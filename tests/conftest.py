@@ -1,18 +1,44 @@
-"""Fixtures shared by the benches' stop tests (``tests/test_bench_*.py``)."""
+"""Fixtures shared by the benches' tests (``tests/test_bench_*.py``): a bench loaded as a module,
+and what their stop tests need."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+@pytest.fixture(scope="session")
+def load_bench() -> Callable[[str], ModuleType]:
+    """``load_bench(name)``: ``benchmarks/NAME.py`` as a module, its folder on the path while it
+    loads, as running it puts it (the benches import ``bench_tune``'s helpers).
+    """
+
+    def load(name: str) -> ModuleType:
+        spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.path.insert(0, str(BENCHMARKS))
+        try:
+            spec.loader.exec_module(module)
+        finally:
+            sys.path.remove(str(BENCHMARKS))
+        return module
+
+    return load
 
 
 def _cmdline(p: Any) -> str:

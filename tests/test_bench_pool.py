@@ -3,10 +3,8 @@ ones, its pooled figures follow from them, and a log that is not one fails in on
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import statistics
-import sys
 from pathlib import Path
 
 import pytest
@@ -15,21 +13,8 @@ ROOT = Path(__file__).resolve().parents[1]
 LOG = ROOT / "docs" / "speed" / "bench_tune-2026-12-24-0143.log"
 
 
-def _pool():
-    """The script as a module, with its folder on the path as running it puts it (it imports
-    ``bench_tune``'s verdict rule)."""
-    spec = importlib.util.spec_from_file_location("pool_bench_tune", ROOT / "benchmarks" / "pool_bench_tune.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
-    return module
-
-
-def test_rounds_are_the_printed_ones_and_pool_to_their_mean(capsys):
-    pool = _pool()
+def test_rounds_are_the_printed_ones_and_pool_to_their_mean(capsys, load_bench):
+    pool = load_bench("pool_bench_tune")
     lines = [line for line in LOG.read_text().splitlines() if line.lstrip().startswith("round ")]
     rounds = pool.read_rounds(LOG)
     assert len(rounds) == len(lines) == 5
@@ -50,9 +35,9 @@ def test_rounds_are_the_printed_ones_and_pool_to_their_mean(capsys):
         (b"\xff\xfe round", "cannot read it"),
     ],
 )
-def test_a_log_that_is_not_one_fails_in_one_line(text, message, tmp_path, capsys):
+def test_a_log_that_is_not_one_fails_in_one_line(text, message, tmp_path, capsys, load_bench):
     bad = tmp_path / "bad.log"
     bad.write_bytes(text if isinstance(text, bytes) else text.encode())
-    assert _pool().main([str(bad)]) == 2
+    assert load_bench("pool_bench_tune").main([str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and message in err and str(bad) in err

@@ -6,7 +6,6 @@ options in one line.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import subprocess
@@ -20,21 +19,9 @@ ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "benchmarks" / "bench_tune.py"
 
 
-def _module(name: str) -> ModuleType:
-    """A bench as a module, its folder on the path as running it puts it."""
-    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
-    return module
-
-
 @pytest.fixture(scope="module")
-def bench() -> ModuleType:
-    return _module("bench_tune")
+def bench(load_bench) -> ModuleType:
+    return load_bench("bench_tune")
 
 
 def _round(overhead: float) -> dict[str, float]:
@@ -103,7 +90,7 @@ def test_bad_options_are_one_line_before_any_work(bad):
 
 
 @pytest.mark.slow
-def test_a_run_stopped_after_its_first_round_summarises_it_and_the_pool_reads_it(short_tmpdir, tmp_path):
+def test_a_run_stopped_after_its_first_round_summarises_it_and_the_pool_reads_it(short_tmpdir, tmp_path, load_bench):
     pytest.importorskip("ray")
     argv = [sys.executable, str(BENCH), "--trials", "2", "--repeats", "3", "--workers", "2", "--episodes", "2"]
     env = {**os.environ, "TMPDIR": str(short_tmpdir)}
@@ -126,6 +113,6 @@ def test_a_run_stopped_after_its_first_round_summarises_it_and_the_pool_reads_it
     assert "min over 1 round(s) of each time:" in out and "overhead" in out.split("min over 1 round(s)")[1]
     log = tmp_path / "run.log"
     log.write_text(out)
-    rounds = _module("pool_bench_tune").read_rounds(log)
+    rounds = load_bench("pool_bench_tune").read_rounds(log)
     assert len(rounds) == 1
     assert not list(short_tmpdir.glob("bench-tune-*"))  # the run's temporary folder went with it
