@@ -182,8 +182,8 @@ def main() -> int:
             order = ORDERS[b % len(ORDERS)]
             x = one_block(setup, pts, truth, order, args.schedule, Path(tmp))
             rows.append(factors(x))
+            stop.done()  # before its line: a stop that follows the line counts the block
             print(block_line(b, order, x, rows[-1]), flush=True)
-            stop.done()
     if len(rows) >= 2:
         summary(rows, args.trials)
     end()

@@ -111,8 +111,9 @@ class Stop:
     As a context manager it makes SIGTERM raise as Ctrl-C does (:func:`sigterm_raises`, so
     the ``with`` blocks inside it clean up: temporary folders, Ray, child processes). On
     either it prints where the run stopped and carries on after the block, so that the bench
-    prints its summary over the units it finished (:meth:`done` counts them). ``status`` is 0
-    when every unit finished, else 130, the project's exit status for Ctrl-C and kill alike.
+    prints its summary over the units it finished (:meth:`done` counts them: call it before
+    printing the unit's line, so that a stop which follows the line counts the unit). ``status``
+    is 0 when every unit finished, else 130, the project's exit status for Ctrl-C and kill alike.
     """
 
     def __init__(self, unit: str, total: int) -> None:
@@ -458,6 +459,8 @@ def main() -> int:
                 ray["machine"] = machine_probe(w) if w > 1 else 0.0
                 drift = (ref.walls[1] / (args.trials - first)) / (ref.walls[0] / first) - 1 if first else 0.0
                 runs[w].append({**ray, "serial": sum(ref.walls), "serial_trial_time": ref.trial_time, "drift": drift})
+                if w == max(runs):
+                    stop.done()  # before the round's last line: a stop that follows the line counts the round
                 x = runs[w][-1]
                 print(
                     f"  round {r + 1}, W={w}: ray.init {x['init']:.1f} s, sweep {x['sweep']:.1f} s, "
@@ -480,7 +483,6 @@ def main() -> int:
                     + f"; load {os.getloadavg()[0]:.2f}",
                     flush=True,
                 )
-            stop.done()
     runs = {w: rs[: stop.finished] for w, rs in runs.items()}  # a stopped round's first W is dropped
     if not stop.finished:
         end()
