@@ -183,7 +183,7 @@ def evaluate(policy_spec: str, suite: Suite, progress: Any = None, label: str | 
     wall = time.perf_counter() - t0
     per_episode = metrics.rms_score(r.error)
     tv = metrics.tv_rate(r.u, dt)  # (E, 3)
-    steps = by_kind(r.kinds).get("steps", np.zeros(len(r.kinds), dtype=bool))  # a mixed suite's too
+    steps = np.asarray(r.kinds) == "steps"  # the step episodes, a mixed suite's too
     overshoot, settle = metrics.step_response(r.theta[steps], r.theta_ref[steps], dt) if steps.any() else (None, None)
     tv_u = float(tv.mean())
     return {

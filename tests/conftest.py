@@ -111,3 +111,31 @@ def stopped_at_first_trial(short_tmpdir: Path) -> Callable[[list[str]], tuple[in
             return proc.returncode, out.read(), err.read(), procs, short_tmpdir
 
     return run
+
+
+@pytest.fixture
+def stopped_after_line(short_tmpdir: Path) -> Callable[[list[str], str], tuple[int, str, str]]:
+    """``run(argv, prefix)``: runs ``argv`` with :func:`short_tmpdir` as its ``TMPDIR``, reads its
+    stdout as it comes (so that the pipe cannot fill) until a line starts with ``prefix``, then
+    sends it SIGTERM, as ``kill`` stops a long run, and waits (up to 900 s) for it to end.
+    Returns its exit status, its whole stdout and its stderr.
+    """
+
+    def run(argv: list[str], prefix: str) -> tuple[int, str, str]:
+        env = {**os.environ, "TMPDIR": str(short_tmpdir)}
+        with (
+            tempfile.TemporaryFile("w+") as err,
+            subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=err, text=True, env=env) as proc,
+        ):
+            assert proc.stdout is not None
+            lines = []
+            for line in proc.stdout:
+                lines.append(line)
+                if line.startswith(prefix):
+                    proc.send_signal(signal.SIGTERM)
+                    break
+            rest, _ = proc.communicate(timeout=900)
+            err.seek(0)
+            return proc.returncode, "".join(lines) + rest, err.read()
+
+    return run

@@ -4,12 +4,9 @@ still summarizes the blocks it finished and shuts its Ray down, and bad options 
 
 from __future__ import annotations
 
-import contextlib
 import re
-import signal
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -23,37 +20,15 @@ BLOCK = re.compile(
 )
 
 
-@contextlib.contextmanager
-def _bench(err_file: Path, trials: int) -> Iterator[subprocess.Popen]:
-    """The bench asked for 3 blocks of ``trials`` tiny points, its stdout piped, its stderr to ``err_file``."""
-    with (
-        err_file.open("w") as err_out,
-        subprocess.Popen(
-            [sys.executable, str(BENCH), "--blocks", "3", "--trials", str(trials), "--episodes", "2"],
-            stdout=subprocess.PIPE,
-            stderr=err_out,
-            text=True,
-        ) as proc,
-    ):
-        yield proc
-
-
 @pytest.mark.slow
-def test_blocks_rotate_their_order_the_goals_figure_is_the_product_of_its_factors_and_a_stop_keeps_them(tmp_path):
+def test_blocks_rotate_their_order_the_goals_figure_is_the_product_of_its_factors_and_a_stop_keeps_them(
+    stopped_after_line,
+):
     pytest.importorskip("ray")
     # 3 blocks asked for; SIGTERM once the second block's line is out, as `kill` stops a long run
-    err_file = tmp_path / "stderr.txt"
-    with _bench(err_file, trials=2) as proc:
-        assert proc.stdout is not None
-        lines = []
-        for line in proc.stdout:
-            lines.append(line)
-            if line.startswith("block 2 "):
-                proc.send_signal(signal.SIGTERM)
-                break
-        rest, _ = proc.communicate(timeout=900)
-    stdout = "".join(lines) + rest
-    assert proc.returncode == 130, err_file.read_text()[-2000:]
+    argv = [sys.executable, str(BENCH), "--blocks", "3", "--trials", "2", "--episodes", "2"]
+    status, stdout, stderr = stopped_after_line(argv, "block 2 ")
+    assert status == 130, stderr[-2000:]
     assert "stopped (Ctrl-C or SIGTERM) in block 3 of 3; the summary is over the 2 finished block(s)" in stdout, stdout
     rows = [m.groups() for m in map(BLOCK.match, stdout.splitlines()) if m]
     # the first two of 8 orders: cyclic shifts of (ray, plain, serial, idle)

@@ -90,25 +90,13 @@ def test_bad_options_are_one_line_before_any_work(bad):
 
 
 @pytest.mark.slow
-def test_a_run_stopped_after_its_first_round_summarises_it_and_the_pool_reads_it(short_tmpdir, tmp_path, load_bench):
+def test_a_run_stopped_after_its_first_round_summarises_it_and_the_pool_reads_it(
+    stopped_after_line, short_tmpdir, tmp_path, load_bench
+):
     pytest.importorskip("ray")
     argv = [sys.executable, str(BENCH), "--trials", "2", "--repeats", "3", "--workers", "2", "--episodes", "2"]
-    env = {**os.environ, "TMPDIR": str(short_tmpdir)}
-    err_file = tmp_path / "stderr.txt"
-    with (
-        err_file.open("w") as err,
-        subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=err, text=True, env=env) as proc,
-    ):
-        assert proc.stdout is not None
-        lines = []
-        for line in proc.stdout:  # read as it comes: the pipe cannot fill
-            lines.append(line)
-            if line.startswith("  round 1, W=2:"):
-                proc.send_signal(signal.SIGTERM)  # in round 2, as `kill` stops a long run
-                break
-        rest, _ = proc.communicate(timeout=600)
-    out = "".join(lines) + rest
-    assert proc.returncode == 130, err_file.read_text()[-2000:]
+    status, out, stderr = stopped_after_line(argv, "  round 1, W=2:")  # SIGTERM in round 2
+    assert status == 130, stderr[-2000:]
     assert "stopped (Ctrl-C or SIGTERM) in round 2 of 3; the summary is over the 1 finished round(s)" in out
     assert "min over 1 round(s) of each time:" in out and "overhead" in out.split("min over 1 round(s)")[1]
     log = tmp_path / "run.log"
